@@ -1,0 +1,312 @@
+"""The one parameter set of the CFMMR: every default of geometry, frame, gains,
+noise and rates, used by every tier (K, D, S) and by the plant.
+
+Symbols follow docs/glossary.md and ../shared/docs/algorithms.md section 9.
+
+Reconciliation of algorithms.md (section 9) with the plant notes (section 2)
+------------------------------------------------------------------------------
+The two notes disagree on EI (0.427 vs 1.00 N.m^2), wheel radius (63.5 vs 50 mm)
+and half track (0.14 vs 0.15 m). We keep algorithms.md's set, because it is
+physically consistent and it is the set the hand-checked test vectors use:
+
+* Frame: spring steel, E = 200 GPa, strip 50 mm high (vertical) x 0.8 mm thick
+  (horizontal): EI = E b t^3 / 12 = 0.4267 N.m^2 about the vertical axis.
+* Traction check (the frame must bend to psi_max within wheel traction).
+  Total mass m1 + m2 + frame = 2.0 + 2.6 + 0.14 = 4.74 kg, so the lighter front
+  wheel carries N ~ (2.0 + 0.07) g / 2 = 10.2 N. Pure bending to psi needs the
+  end moment M = 2 EI psi / L (algorithms.md 2.2); at psi_max = 35 deg
+  (0.611 rad) M = 1.16 N.m. An axle can produce a yaw moment of at most
+  2 d mu N: 2.85 N.m on carpet (mu = 0.9), 1.43 N.m on sand (mu = 0.45), so
+  psi_max is reachable on every surface, with margin for the longitudinal
+  traction. The wheel torque for it is M r_w / (2 d) = 0.26 N.m, well under
+  the stall limit mu N r_w = 0.58 N.m (carpet), 0.29 N.m (sand).
+  The EI = 1.0 of the plant notes needs 2.7 N.m at psi_max: beyond sand
+  traction, which is why that note had to raise the strip to 60 x 1.0 mm with
+  a smaller wheel; with the thinner strip that is not needed.
+* Strain scale: at kappa_f = 2 psi / L = 2.0 1/m the gauge strain is
+  kappa t / 2 = 800 microstrain, well above the 3 microstrain noise.
+* tau_max = 1.0 N.m per wheel exceeds traction (the wheels spin above ~0.6 N.m
+  on carpet): it is a saturation level, not a working point (plant notes 2).
+* Reflected rotor inertia J_w = 2e-3 kg.m^2 per wheel (plant notes pitfall 9:
+  with bare wheel inertia a 100 Hz torque loop chatters once a wheel slips).
+* Gauge stations s/L = 0, 0.25, 0.5, 0.75, 1 (plant notes 2 and the plant's
+  contract); they coincide with the nodes of an N = 2 or N = 4 segment frame.
+
+Values tagged [P] in algorithms.md are proposals; where the experiments tune
+them (issue 6) the reason is written next to the value.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace, asdict
+from typing import Any
+
+
+def _check_positive(owner: str, name: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{owner}.{name} must be a finite positive number, got {value!r}")
+
+
+def _check_nonnegative(owner: str, name: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{owner}.{name} must be a finite non-negative number, got {value!r}")
+
+
+class _Validated:
+    """Mixin: every float field named in _positive/_nonnegative is checked."""
+
+    _positive: tuple[str, ...] = ()
+    _nonnegative: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        owner = type(self).__name__
+        for name in self._positive:
+            _check_positive(owner, name, getattr(self, name))
+        for name in self._nonnegative:
+            _check_nonnegative(owner, name, getattr(self, name))
+
+
+@dataclass(frozen=True)
+class Geometry(_Validated):
+    """Robot geometry [P] (algorithms.md 9)."""
+
+    frame_length: float = 0.45        # L, arc length C2 -> C1 [m]
+    wheel_radius: float = 0.0635      # r_w [m]
+    half_axle_length: float = 0.14    # d, C_i to wheel centre [m]
+    wheel_width: float = 0.03         # [m], plant collision/visual only
+    ground_clearance: float = 0.035   # axle body underside above ground [m]
+    body_length: float = 0.08         # axle box along x_i [m]
+    body_height: float = 0.03         # [m]
+
+    _positive = ("frame_length", "wheel_radius", "half_axle_length", "wheel_width",
+                 "ground_clearance", "body_length", "body_height")
+
+
+@dataclass(frozen=True)
+class FrameMaterial(_Validated):
+    """Compliant frame: spring-steel strip [P] (algorithms.md 2.2, 9)."""
+
+    youngs_modulus: float = 200e9     # E [Pa]
+    shear_modulus: float = 79e9       # G [Pa]
+    density: float = 7850.0           # [kg/m^3]
+    height: float = 0.05              # b, vertical strip height [m]
+    thickness: float = 0.8e-3         # t, horizontal thickness [m]
+    axial_stiffness: float = 2e4      # k_a = EA_eff / L, mount compliance [N/m]
+    psi_max: float = math.radians(35.0)  # bend limit [rad]
+
+    _positive = ("youngs_modulus", "shear_modulus", "density", "height", "thickness",
+                 "axial_stiffness", "psi_max")
+
+    @property
+    def EI(self) -> float:
+        """Bending stiffness about the vertical axis, E b t^3 / 12 [N.m^2]."""
+        return self.youngs_modulus * self.height * self.thickness ** 3 / 12.0
+
+    @property
+    def GJ(self) -> float:
+        """Torsional stiffness of a thin strip, G b t^3 / 3 (1 - 0.63 t / b) [N.m^2]."""
+        b, t = self.height, self.thickness
+        return self.shear_modulus * b * t ** 3 / 3.0 * (1.0 - 0.63 * t / b)
+
+
+@dataclass(frozen=True)
+class Inertia(_Validated):
+    """Masses and inertias [P]. Axle masses include their two wheels."""
+
+    m1: float = 2.0        # front axle module [kg]
+    m2: float = 2.6        # rear axle module, carries the two battery packs [kg]
+    I1: float = 0.030      # yaw inertia of the front module about C1 [kg.m^2]
+    I2: float = 0.038      # [kg.m^2]
+    wheel_mass: float = 0.2   # each, included in m1/m2 [kg]
+    J_w: float = 2.0e-3    # wheel spin inertia incl. reflected gearmotor rotor [kg.m^2]
+
+    _positive = ("m1", "m2", "I1", "I2", "wheel_mass", "J_w")
+
+    def axle_mass(self, axle: int) -> float:
+        return self.m1 if check_axle(axle) == 1 else self.m2
+
+    def axle_inertia(self, axle: int) -> float:
+        return self.I1 if check_axle(axle) == 1 else self.I2
+
+
+@dataclass(frozen=True)
+class KinematicGains(_Validated):
+    """Tier K: path-manifold controller, eq. (10), and its guards (algorithms.md 3.4-3.5)."""
+
+    k1: float = 0.2          # [m/s] distance-to-manifold gain
+    k2: float = 0.3          # [rad/s] heading gain; must exceed k1 (algorithms.md 3.4)
+    r_m: float = 0.3         # path-manifold radius [m] (paper's r in eq. 10)
+    epsilon: float = 1e-6    # zeta = 1 + epsilon
+    e_stop: float = 1e-3     # freeze below this distance [m]
+    v_max: float = 0.3       # |v_r| clip [m/s]
+
+    _positive = ("k1", "k2", "r_m", "epsilon", "e_stop", "v_max")
+
+
+@dataclass(frozen=True)
+class DynamicGains(_Validated):
+    """Tier D: robust law eq. (13), tracking law eq. (16), NR variant (algorithms.md 5, 7)."""
+
+    K1: float = 30.0         # [N.s/m]
+    K2: float = 0.5          # [N.m.s/rad]
+    k_X: float = 2.0         # [1/s]
+    k_Y: float = 50.0        # [1/m^2]
+    k_phi: float = 14.0      # [1/m], 2 sqrt(k_Y)
+    K4: tuple[float, float] = (10.0, 10.0)   # NR velocity-loop gains [1/s]
+    tau_max: float = 1.0     # per-wheel saturation [N.m]
+
+    _positive = ("K1", "K2", "k_X", "k_Y", "k_phi", "tau_max")
+
+
+@dataclass(frozen=True)
+class Sensing(_Validated):
+    """Tier S: EKF (6.1), relative position sensor (6.2), CI (6.3), sensors (2.3-2.4)."""
+
+    encoder_cpr: int = 4096
+    sigma_a: float = 1.0          # EKF process noise, linear acceleration [m/s^2]
+    sigma_alpha: float = 5.0      # EKF process noise, angular acceleration [rad/s^2]
+    k_s: float = 0.03             # EKF slip noise on position [-]
+    k_phi: float = 0.05           # EKF slip noise on heading from yaw [-] (not D's k_phi)
+    k_sphi: float = 0.02          # EKF heading noise from travel [rad/m]
+    sigma_enc: float = 0.08       # encoder-rate measurement noise [rad/s]
+    gauge_positions: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)   # s_j / L
+    strain_noise: float = 3e-6    # sigma_b [1] (3 microstrain)
+    strain_fit_degree: int = 2    # n_p (2 with >= 5 gauges)
+    rps_model_sigma: tuple[float, float, float] = (3e-3, 3e-3, math.radians(0.5))
+    # Per-trial odometry bias (uniform half-widths), algorithms.md 2.4 / 9.
+    wheel_radius_bias: float = 0.005   # +-0.5 % per wheel
+    half_axle_bias: float = 0.02       # +-2 %
+
+    _positive = ("sigma_a", "sigma_alpha", "sigma_enc")
+    _nonnegative = ("k_s", "k_phi", "k_sphi", "strain_noise", "wheel_radius_bias",
+                    "half_axle_bias")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.encoder_cpr, int) or self.encoder_cpr < 1:
+            raise ValueError(f"Sensing.encoder_cpr must be a positive integer, got {self.encoder_cpr!r}")
+        check_gauge_positions(self.gauge_positions)
+
+
+@dataclass(frozen=True)
+class Terrain(_Validated):
+    """One ground surface; see TERRAINS for the physical reasoning of each value."""
+
+    name: str
+    mu: float                 # Coulomb friction coefficient wheel-ground
+    rolling_friction: float   # PyBullet rolling friction [m]; c_rr = rolling_friction / r_w
+    contact_stiffness: float = 0.0   # soft contact k [N/m] (0 = rigid)
+    contact_damping: float = 0.0     # soft contact c [N.s/m]
+    rocks: int = 0                   # number of rocks in the static mesh
+    rock_radius: tuple[float, float] = (0.01, 0.02)   # uniform range [m]
+    rock_area: float = 3.0           # rocks scattered over a square of this half-width [m]
+
+    _positive = ("mu",)
+    _nonnegative = ("rolling_friction", "contact_stiffness", "contact_damping", "rock_area")
+
+
+TERRAINS: dict[str, Terrain] = {
+    # Carpet: high-traction indoor surface, mu ~ 0.9, little rolling loss.
+    "carpet": Terrain("carpet", mu=0.9, rolling_friction=0.001),
+    # Sand: loose surface, lower traction and a large rolling resistance from
+    # sinkage (c_rr ~ 0.1 for small wheels on dry sand).
+    "sand": Terrain("sand", mu=0.45, rolling_friction=0.0065),
+    # Sand with rocks: the sand surface plus rocks of 1-2 cm radius the wheels
+    # strike and climb (one static mesh, plant notes pitfall 4).
+    "sand_rock": Terrain("sand_rock", mu=0.45, rolling_friction=0.0065, rocks=300),
+}
+
+
+@dataclass(frozen=True)
+class Rates(_Validated):
+    """Sampling rates [S]/[P] (algorithms.md 2.6)."""
+
+    control_rate: float = 100.0    # K, D, S, encoders, strain [Hz]
+    physics_rate: float = 1000.0   # plant substeps [Hz], an integer multiple of control_rate
+
+    _positive = ("control_rate", "physics_rate")
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.control_rate
+
+
+@dataclass(frozen=True)
+class Task(_Validated):
+    """Posture regulation task of the paper's Table I (algorithms.md 3.7)."""
+
+    x0: float = -1.342
+    y0: float = -1.342
+    phi0: float = 0.0
+    x_d: float = 0.0
+    y_d: float = 0.0
+    phi_d: float = 0.0
+    stop_time: float = 60.0
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """The whole parameter set. Build variants with dataclasses.replace or `with_`."""
+
+    geometry: Geometry = field(default_factory=Geometry)
+    frame: FrameMaterial = field(default_factory=FrameMaterial)
+    inertia: Inertia = field(default_factory=Inertia)
+    kinematic: KinematicGains = field(default_factory=KinematicGains)
+    dynamic: DynamicGains = field(default_factory=DynamicGains)
+    sensing: Sensing = field(default_factory=Sensing)
+    rates: Rates = field(default_factory=Rates)
+    task: Task = field(default_factory=Task)
+
+    @property
+    def EI(self) -> float:
+        return self.frame.EI
+
+    def with_(self, **groups: dict[str, Any]) -> "Parameters":
+        """Return a copy with fields of groups replaced, e.g. with_(kinematic={"k1": 0.1})."""
+        changes = {}
+        for group, values in groups.items():
+            if group not in {f.name for f in fields(self)}:
+                raise ValueError(f"unknown parameter group {group!r}")
+            changes[group] = replace(getattr(self, group), **values)
+        return replace(self, **changes)
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+
+def check_axle(axle: int) -> int:
+    """Axle index: 1 = front, 2 = rear (paper's i)."""
+    if axle not in (1, 2) or isinstance(axle, bool):
+        raise ValueError(f"axle must be 1 (front) or 2 (rear), got {axle!r}")
+    return int(axle)
+
+
+def check_gauge_positions(positions: tuple[float, ...]) -> tuple[float, ...]:
+    pos = tuple(float(p) for p in positions)
+    if len(pos) < 2:
+        raise ValueError(f"gauge_positions needs at least 2 stations, got {positions!r}")
+    if any(not math.isfinite(p) or p < 0.0 or p > 1.0 for p in pos):
+        raise ValueError(f"gauge_positions must be arc fractions in [0, 1], got {positions!r}")
+    if any(b <= a for a, b in zip(pos, pos[1:])):
+        raise ValueError(f"gauge_positions must be strictly increasing, got {positions!r}")
+    return pos
+
+
+def parse_gauge_positions(text: str) -> tuple[float, ...]:
+    """Parse the FMU String parameter 'gauge_positions' ('0,0.25,0.5,0.75,1')."""
+    try:
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise ValueError(f"gauge_positions must be comma-separated numbers, got {text!r}") from None
+    return check_gauge_positions(values)
+
+
+def check_finite(name: str, value: float) -> float:
+    """Raise ValueError naming `name` if value is not a finite real number."""
+    if not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return value
+
+
+DEFAULT = Parameters()

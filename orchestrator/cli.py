@@ -1,0 +1,70 @@
+"""The `cfmmr` command line.
+
+Each sub-command lives in its own module exposing
+``add_arguments(parser: argparse.ArgumentParser) -> None`` and
+``main(args: argparse.Namespace) -> int``; those modules keep their top-level
+imports light (heavy imports go inside ``main``) so that ``cfmmr --help`` is fast.
+Exit codes: 0 ok, 1 run failed, 2 invalid input.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from importlib import metadata
+
+# (name, module, one-line help). A module that is not present is not offered.
+COMMANDS: list[tuple[str, str, str]] = [
+    ("run", "orchestrator.cmd_run", "run a scenario (default: the built-in one)"),
+    ("validate", "orchestrator.cmd_validate", "check a scenario without running it"),
+    ("build", "fmus.build", "build the four FMUs"),
+    ("info", "orchestrator.cmd_info", "show an FMU's interface"),
+    ("plot", "orchestrator.cmd_plot", "plot a run folder"),
+    ("export-ssp", "orchestrator.cmd_export_ssp", "export a scenario as SSP 1.0"),
+    ("campaign", "orchestrator.cmd_campaign", "run a campaign of scenarios (Table I, sweeps)"),
+    ("hil", "hil.cmd_hil", "run a scenario against CAN motor controllers"),
+]
+
+
+def version() -> str:
+    try:
+        return metadata.version("cfmmr")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cfmmr",
+        description="FMI co-simulation of the two-axle compliant framed modular mobile robot (CFMMR).",
+    )
+    parser.add_argument("--version", action="version", version=f"cfmmr {version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, module_name, help_text in COMMANDS:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            if exc.name == module_name:
+                continue
+            raise
+        p = sub.add_parser(name, help=help_text, description=(module.__doc__ or help_text).strip())
+        module.add_arguments(p)
+        p.set_defaults(_main=module.main)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_main", None):
+        parser.print_help()
+        return 0 if argv is None and len(sys.argv) == 1 else 2
+    try:
+        return int(args._main(args) or 0)
+    except KeyboardInterrupt:
+        print("cfmmr: interrupted", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
