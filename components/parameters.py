@@ -176,6 +176,15 @@ class Sensing(_Validated):
     # Per-trial odometry bias (uniform half-widths), algorithms.md 2.4 / 9.
     wheel_radius_bias: float = 0.005   # +-0.5 % per wheel
     half_axle_bias: float = 0.02       # +-2 %
+    # EKF initial covariance P0 over [x, y, phi, v, omega] and the Q floor (algorithms.md 6.1).
+    ekf_initial_variance: tuple[float, float, float, float, float] = (1e-6, 1e-6, 1e-6, 1e-4, 1e-4)
+    ekf_q_floor: float = 1e-10
+    ci_tolerance: float = 1e-3        # golden-section tolerance on the CI weight (6.3)
+    # CI topology (open question Q4): "relative" = CI of the odometry-relative pose with
+    # z_RPS, each axle taking its Kalman share of the correction (components/fusion,
+    # default, because the absolute form's P_b >= P_a for two alike axles forces
+    # omega* = 1, i.e. no fusion); "absolute" = algorithms.md 6.3 literally.
+    ci_form: str = "relative"
 
     _positive = ("sigma_a", "sigma_alpha", "sigma_enc")
     _nonnegative = ("k_s", "k_phi", "k_sphi", "strain_noise", "wheel_radius_bias",
