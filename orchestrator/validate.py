@@ -1,0 +1,496 @@
+"""Validate a resolved scenario against each FMU's modelDescription.xml.
+
+Every check reports every problem it finds, with the file and line from
+``Scenario.locations`` and a hint (the nearest name via difflib, the declared
+range, ...):
+
+* instances: the FMU is readable, FMI 2.0, co-simulation;
+* parameters: the variable exists, has causality parameter (or is an input:
+  then the value is a constant for that unconnected input), is not a constant,
+  the TOML type fits the variable type, the value lies in the declared min/max;
+* connections: instances and variables exist, output -> input, one feed per
+  input, same type, same unit (names, or the same base units);
+* unconnected inputs: a warning (the start value is used);
+* outputs selection: every name or pattern matches;
+* algebraic loops: a cycle through connections and direct-feedthrough edges
+  from ModelStructure/Outputs (``dependencies`` absent = the output depends on
+  every input, ``""`` = on none). An error under Gauss-Seidel, where the step
+  order cannot honour it; a warning under Jacobi, which delays every
+  connection by one step anyway.
+"""
+from __future__ import annotations
+
+import fnmatch
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterable, Mapping
+
+from .problems import Problem, did_you_mean, nearest, sort_problems
+
+if TYPE_CHECKING:
+    from fmpy.model_description import ModelDescription, ModelVariable
+
+    from .config import Scenario
+
+SETTABLE_CAUSALITIES = ("parameter", "input")
+_PATTERN_CHARS = "*?["
+
+_cache: dict[tuple[str, float, int], Any] = {}
+
+
+def load_model_description(path: Path) -> "ModelDescription":
+    """fmpy's ModelDescription of an .fmu (or modelDescription.xml / extracted
+    directory), cached per file path and modification time."""
+    from fmpy import read_model_description
+
+    path = Path(path)
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_mtime, stat.st_size)
+    if key not in _cache:
+        _cache[key] = read_model_description(str(path), validate=False)
+    return _cache[key]
+
+
+def variables(md: "ModelDescription") -> dict[str, "ModelVariable"]:
+    return {v.name: v for v in md.modelVariables}
+
+
+def unit_of(var: "ModelVariable") -> str | None:
+    unit = var.unit
+    if unit is None and var.declaredType is not None:
+        unit = getattr(var.declaredType, "unit", None)
+    return unit or None
+
+
+def feedthrough(md: "ModelDescription") -> dict[str, set[str]]:
+    """Output name -> the inputs it depends on at the same communication point
+    (FMI 2.0 ModelStructure/Outputs: dependencies absent = all inputs)."""
+    inputs = {v.name for v in md.modelVariables if v.causality == "input"}
+    listed: dict[str, set[str]] = {}
+    for unknown in md.outputs:
+        if unknown.dependencies is None:
+            listed[unknown.variable.name] = set(inputs)
+        else:
+            listed[unknown.variable.name] = {d.name for d in unknown.dependencies if d.causality == "input"}
+    # an output missing from ModelStructure (non-conformant FMU): assume the worst
+    for v in md.modelVariables:
+        if v.causality == "output" and v.name not in listed:
+            listed[v.name] = set(inputs)
+    return listed
+
+
+def _lookup(given: Mapping[str, Any], name: str, fmu: Path) -> Any:
+    for key in (name, str(fmu), fmu, fmu.stem):
+        if key in given:
+            return given[key]
+    return None
+
+
+def model_descriptions_for(scenario: "Scenario", given: Mapping[str, Any] | None = None,
+                           report_missing: bool = True) -> tuple[dict[str, Any], list[Problem]]:
+    """Instance name -> ModelDescription. ``given`` (keyed by instance name,
+    FMU path or FMU stem) takes precedence over reading the files."""
+    mds: dict[str, Any] = {}
+    problems: list[Problem] = []
+    for name, spec in scenario.instances.items():
+        key = f"instances.{name}.fmu"
+        md = _lookup(given, name, Path(spec.fmu)) if given else None
+        if md is None:
+            path = Path(spec.fmu)
+            if not path.exists():
+                if report_missing:
+                    problems.append(scenario.problem("error", key, f"FMU file not found: {path}",
+                                                     "a relative path is relative to the scenario file"))
+                continue
+            try:
+                md = load_model_description(path)
+            except Exception as exc:  # fmpy raises bare Exception for bad XML/zip
+                problems.append(scenario.problem("error", key, f"cannot read the modelDescription.xml of {path}: "
+                                                 f"{type(exc).__name__}: {exc}", "is it an FMI 2.0 .fmu file?"))
+                continue
+        if md.fmiVersion != "2.0":
+            problems.append(scenario.problem("error", key, f"{spec.fmu} is FMI {md.fmiVersion}; only FMI 2.0 "
+                                             "co-simulation FMUs are supported"))
+            continue
+        if md.coSimulation is None:
+            problems.append(scenario.problem("error", key, f"{spec.fmu} has no CoSimulation interface",
+                                             "export the FMU for co-simulation"))
+            continue
+        mds[name] = md
+    return mds, problems
+
+
+# --------------------------------------------------------------------------- #
+# Checks                                                                       #
+# --------------------------------------------------------------------------- #
+
+def _check_value(var: "ModelVariable", value: Any) -> tuple[str, str | None] | None:
+    """(message, hint) if ``value`` does not fit the variable's type or range."""
+    kind = var.type
+    got = type(value).__name__
+    if kind == "Real":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"Real variable needs a number, got {got} {value!r}", "write a number without quotes, e.g. 0.5"
+        if not math.isfinite(value):
+            return f"Real value must be finite, got {value!r}", None
+    elif kind in ("Integer", "Enumeration"):
+        if isinstance(value, bool) or not isinstance(value, int):
+            hint = f"write {int(value)}" if isinstance(value, float) and value.is_integer() else \
+                "write an integer without quotes, e.g. 2"
+            return f"{kind} variable needs an integer, got {got} {value!r}", hint
+    elif kind == "Boolean":
+        if not isinstance(value, bool):
+            return f"Boolean variable needs true or false, got {got} {value!r}", "write true or false without quotes"
+    elif kind == "String":
+        if not isinstance(value, str):
+            return f"String variable needs a quoted string, got {got} {value!r}", f'write "{value}"'
+    if kind in ("Real", "Integer", "Enumeration"):
+        lo = float(var.min) if var.min not in (None, "") else -math.inf
+        hi = float(var.max) if var.max not in (None, "") else math.inf
+        if not lo <= value <= hi:
+            return (f"value {value!r} is outside the declared range [{var.min if var.min else '-inf'}, "
+                    f"{var.max if var.max else 'inf'}]", "see `cfmmr info` for the variable's min and max")
+    return None
+
+
+def _check_parameters(scenario: "Scenario", mds: dict[str, Any], fed: set[tuple[str, str]],
+                      out: list[Problem]) -> None:
+    for inst, spec in scenario.instances.items():
+        md = mds.get(inst)
+        if md is None:
+            continue
+        table = variables(md)
+        settable = [n for n, v in table.items() if v.causality in SETTABLE_CAUSALITIES and v.variability != "constant"]
+        for name, value in spec.parameters.items():
+            key = f"instances.{inst}.parameters.{name}"
+            var = table.get(name)
+            if var is None:
+                out.append(scenario.problem("error", key, f"{md.modelName} ({inst}) has no variable {name!r}",
+                                            did_you_mean(name, settable) or "see `cfmmr info` for its variables"))
+                continue
+            if var.causality not in SETTABLE_CAUSALITIES:
+                out.append(scenario.problem(
+                    "error", key, f"{inst}.{name} has causality {var.causality}, it cannot be set",
+                    "only parameters (and inputs, as constants) are set in parameters"
+                    + (f"; did you mean {nearest(name, settable)!r}?" if nearest(name, settable) else "")))
+                continue
+            if var.variability == "constant":
+                out.append(scenario.problem("error", key, f"{inst}.{name} is a constant of the FMU, it cannot be set"))
+                continue
+            if var.causality == "input" and (inst, name) in fed:
+                out.append(scenario.problem("error", key, f"input {inst}.{name} is fed twice: by a connection and "
+                                            "by this constant", "remove one of them"))
+                continue
+            bad = _check_value(var, value)
+            if bad:
+                out.append(scenario.problem("error", key, f"{inst}.{name}: {bad[0]}", bad[1]))
+
+
+def _units_match(a: "ModelVariable", md_a: Any, b: "ModelVariable", md_b: Any) -> bool:
+    ua, ub = unit_of(a), unit_of(b)
+    if ua is None or ub is None or ua == ub:
+        return True
+    base_a, base_b = _base_unit(md_a, ua), _base_unit(md_b, ub)
+    return base_a is not None and base_a == base_b
+
+
+_BASE_FIELDS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _base_unit(md: Any, name: str) -> tuple[float, ...] | None:
+    """SI exponents, factor and offset of a declared unit (None if undeclared):
+    two names with the same tuple are the same unit (N.m and J)."""
+    for unit in md.unitDefinitions:
+        if unit.name == name and unit.baseUnit is not None:
+            b = unit.baseUnit
+            return (*(float(getattr(b, f, 0) or 0) for f in _BASE_FIELDS),
+                    float(getattr(b, "factor", 1) or 1), float(getattr(b, "offset", 0) or 0))
+    return None
+
+
+def _check_connections(scenario: "Scenario", mds: dict[str, Any], out: list[Problem]) -> list[int]:
+    """Returns the indices of the connections that are fully valid (for the loop check)."""
+    good: list[int] = []
+    fed: dict[tuple[str, str], int] = {}
+    names = list(scenario.instances)
+    for i, conn in enumerate(scenario.connections):
+        key = f"connections[{i}]"
+        ok = True
+        ends = []
+        for side, inst, var, want in (("from", conn.src, conn.src_var, "output"), ("to", conn.dst, conn.dst_var, "input")):
+            if inst not in scenario.instances:
+                out.append(scenario.problem("error", key, f"unknown instance {inst!r} in {side} = {inst}.{var}",
+                                            did_you_mean(inst, names) or f"instances: {', '.join(names)}"))
+                ok = False
+                ends.append(None)
+                continue
+            md = mds.get(inst)
+            if md is None:          # its FMU problem is already reported
+                ok = False
+                ends.append(None)
+                continue
+            table = variables(md)
+            v = table.get(var)
+            if v is None:
+                same = [n for n, x in table.items() if x.causality == want] or list(table)
+                out.append(scenario.problem("error", key, f"{md.modelName} ({inst}) has no variable {var!r} "
+                                            f"({side} = {inst}.{var})",
+                                            did_you_mean(var, same) or f"see `cfmmr info {md.modelName}`"))
+                ok = False
+                ends.append(None)
+                continue
+            ends.append(v)
+        src, dst = ends
+        if src is not None and src.causality != "output":
+            hint = "from/to swapped?" if src.causality == "input" and dst is not None and dst.causality == "output" \
+                else "a connection goes from an output to an input"
+            out.append(scenario.problem("error", key, f"source {conn.source} is {src.causality}, not an output", hint))
+            ok = False
+        if dst is not None and dst.causality != "input":
+            what = "output wired to output" if dst.causality == "output" else f"destination is {dst.causality}"
+            hint = "from/to swapped?" if dst.causality == "output" and src is not None and src.causality == "input" \
+                else ("set parameters in instances." + f"{conn.dst}.parameters" if dst.causality == "parameter"
+                      else "a connection goes from an output to an input")
+            out.append(scenario.problem("error", key, f"{what}: {conn.target} is {dst.causality}, not an input", hint))
+            ok = False
+        if src is not None and dst is not None:
+            if src.type != dst.type:
+                out.append(scenario.problem("error", key, f"type mismatch: {conn.source} is {src.type}, "
+                                            f"{conn.target} is {dst.type}", "connect variables of the same type"))
+                ok = False
+            elif not _units_match(src, mds[conn.src], dst, mds[conn.dst]):
+                out.append(scenario.problem("error", key, f"unit mismatch: {conn.source} is in {unit_of(src)}, "
+                                            f"{conn.target} is in {unit_of(dst)}",
+                                            "connect variables of the same unit (or convert in an FMU)"))
+                ok = False
+        target = (conn.dst, conn.dst_var)
+        if target in fed:
+            first = scenario.connections[fed[target]]
+            loc = scenario.locate(f"connections[{fed[target]}]")
+            out.append(scenario.problem("error", key, f"input {conn.target} is fed twice: by {first.source}"
+                                        f"{f' (line {loc.line})' if loc.line else ''} and by {conn.source}",
+                                        "an input takes one connection"))
+            ok = False
+        else:
+            fed[target] = i
+        if ok:
+            good.append(i)
+    return good
+
+
+def _check_unconnected(scenario: "Scenario", mds: dict[str, Any], out: list[Problem]) -> None:
+    fed = {(c.dst, c.dst_var) for c in scenario.connections}
+    for inst, md in mds.items():
+        spec = scenario.instances[inst]
+        loose = [v for v in md.modelVariables if v.causality == "input"
+                 and (inst, v.name) not in fed and v.name not in spec.parameters]
+        if loose:
+            listing = ", ".join(f"{v.name} = {v.start if v.start is not None else '?'}" for v in loose)
+            out.append(scenario.problem(
+                "warning", f"instances.{inst}", f"{len(loose)} unconnected input(s) of {inst} keep their start "
+                f"value: {listing}", f"connect them, or set a constant in [instances.{inst}.parameters] to silence this"))
+
+
+def _check_outputs(scenario: "Scenario", mds: dict[str, Any], out: list[Problem]) -> None:
+    if scenario.outputs is None:
+        return
+    for j, text in enumerate(scenario.outputs):
+        key = f"outputs[{j}]"
+        inst, _, var = text.partition(".")
+        if any(c in inst for c in _PATTERN_CHARS) or any(c in var for c in _PATTERN_CHARS):
+            if not _match_outputs(text, scenario, mds):
+                out.append(scenario.problem("error", key, f"output pattern {text!r} matches no output",
+                                            "patterns use * and ?, e.g. \"plant.axle1.*\""))
+            continue
+        if inst not in scenario.instances:
+            out.append(scenario.problem("error", key, f"unknown instance {inst!r} in outputs entry {text!r}",
+                                        did_you_mean(inst, scenario.instances)))
+            continue
+        md = mds.get(inst)
+        if md is None or not var:
+            continue
+        table = variables(md)
+        if var not in table:
+            out.append(scenario.problem("error", key, f"{md.modelName} ({inst}) has no variable {var!r}",
+                                        did_you_mean(var, table)))
+
+
+def _match_outputs(pattern: str, scenario: "Scenario", mds: dict[str, Any]) -> list[str]:
+    found = []
+    for inst, md in mds.items():
+        for v in md.modelVariables:
+            full = f"{inst}.{v.name}"
+            if v.causality == "output" and fnmatch.fnmatchcase(full, pattern):
+                found.append(full)
+    return found
+
+
+def expand_outputs(scenario: "Scenario", model_descriptions: Mapping[str, Any] | None = None) -> list[str] | None:
+    """The outputs selection with patterns and bare instance names expanded
+    to "inst.var" (patterns and bare instances select outputs only; an
+    explicit name may be any variable, e.g. an input)."""
+    if scenario.outputs is None:
+        return None
+    mds, _ = model_descriptions_for(scenario, model_descriptions, report_missing=False)
+    result: list[str] = []
+    for text in scenario.outputs:
+        inst, _, var = text.partition(".")
+        if any(c in text for c in _PATTERN_CHARS):
+            names = _match_outputs(text, scenario, mds)
+        elif not var:
+            names = _match_outputs(f"{inst}.*", scenario, mds)
+        else:
+            names = [text]
+        result.extend(n for n in names if n not in result)
+    return result
+
+
+def coerce_parameters(scenario: "Scenario", model_descriptions: Mapping[str, Any] | None = None) -> None:
+    """Give each value the Python type of its variable (an int written for a
+    Real parameter becomes a float), so the master and SSP export need not
+    guess. Call after a successful validation."""
+    mds, _ = model_descriptions_for(scenario, model_descriptions, report_missing=False)
+    for inst, spec in scenario.instances.items():
+        table = variables(mds[inst]) if inst in mds else {}
+        for name, value in spec.parameters.items():
+            var = table.get(name)
+            if var is not None and var.type == "Real" and isinstance(value, int) and not isinstance(value, bool):
+                spec.parameters[name] = float(value)
+
+
+# --------------------------------------------------------------------------- #
+# Algebraic loops                                                              #
+# --------------------------------------------------------------------------- #
+
+def _strongly_connected(graph: Mapping[str, Iterable[str]]) -> list[list[str]]:
+    """Tarjan's algorithm, iterative (no recursion limit on large systems)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    on_stack: set[str] = set()
+    stack: list[str] = []
+    result: list[list[str]] = []
+    counter = 0
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(graph.get(root, ())))]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            advanced = False
+            for child in children:
+                if child not in index:
+                    index[child] = low[child] = counter
+                    counter += 1
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(graph.get(child, ()))))
+                    advanced = True
+                    break
+                if child in on_stack:
+                    low[node] = min(low[node], index[child])
+            if advanced:
+                continue
+            work.pop()
+            if work:
+                parent = work[-1][0]
+                low[parent] = min(low[parent], low[node])
+            if low[node] == index[node]:
+                component = []
+                while True:
+                    top = stack.pop()
+                    on_stack.discard(top)
+                    component.append(top)
+                    if top == node:
+                        break
+                result.append(component)
+    return result
+
+
+def _cycle_in(component: list[str], graph: Mapping[str, Iterable[str]]) -> list[str]:
+    """One cycle through the component's first node (breadth-first: the shortest)."""
+    members = set(component)
+    start = min(component)
+    parents: dict[str, str] = {}
+    frontier = [start]
+    while frontier:
+        following = []
+        for node in frontier:
+            for child in graph.get(node, ()):
+                if child not in members:
+                    continue
+                if child == start:
+                    path = [node]
+                    while path[-1] != start:
+                        path.append(parents[path[-1]])
+                    return list(reversed(path)) + [start]
+                if child not in parents:
+                    parents[child] = node
+                    following.append(child)
+        frontier = following
+    return [start, start]
+
+
+def algebraic_loops(scenario: "Scenario", mds: Mapping[str, Any],
+                    connections: Iterable[int] | None = None) -> list[tuple[list[str], int]]:
+    """Cycles of direct feedthrough: [(["D1.tau" , "plant.axle1.tau", ..., "D1.tau"], first connection index)]."""
+    indices = list(range(len(scenario.connections))) if connections is None else list(connections)
+    graph: dict[str, list[str]] = {}
+    edge_conn: dict[tuple[str, str], int] = {}
+    inputs_used: dict[str, set[str]] = {}
+    for i in indices:
+        c = scenario.connections[i]
+        graph.setdefault(c.source, []).append(c.target)
+        edge_conn[(c.source, c.target)] = i
+        inputs_used.setdefault(c.dst, set()).add(c.dst_var)
+    for inst, used in inputs_used.items():
+        md = mds.get(inst)
+        if md is None:
+            continue
+        for output, deps in feedthrough(md).items():
+            for dep in deps & used:
+                graph.setdefault(f"{inst}.{dep}", []).append(f"{inst}.{output}")
+    loops = []
+    for component in _strongly_connected(graph):
+        if len(component) < 2:
+            continue
+        cycle = _cycle_in(component, graph)
+        # point at the most derived connection of the cycle: the one an extending file added
+        first = max((edge_conn[(a, b)] for a, b in zip(cycle, cycle[1:]) if (a, b) in edge_conn), default=0)
+        loops.append((cycle, first))
+    return loops
+
+
+def _check_loops(scenario: "Scenario", mds: dict[str, Any], good: list[int], out: list[Problem]) -> None:
+    severity = "warning" if scenario.algorithm == "jacobi" else "error"
+    for cycle, first in algebraic_loops(scenario, mds, good):
+        instances = sorted({node.split(".", 1)[0] for node in cycle})
+        out.append(scenario.problem(
+            severity, f"connections[{first}]", "algebraic loop (direct feedthrough, no delay): " + " -> ".join(cycle),
+            "if an output does not depend on its inputs at the same time, the FMU must say so in "
+            "ModelStructure/Outputs (dependencies=\"\")" + (f" for {', '.join(instances)}" if instances else "")
+            + "; or break the loop with algorithm = \"jacobi\""))
+
+
+def validate(scenario: "Scenario", model_descriptions: Mapping[str, Any] | None = None, *,
+             report_missing: bool = True) -> list[Problem]:
+    """Every problem of ``scenario`` against its FMUs, sorted by file and line.
+
+    ``model_descriptions`` maps an instance name (or an FMU path or stem) to an
+    fmpy ModelDescription to use instead of reading the FMU file.
+    """
+    mds, out = model_descriptions_for(scenario, model_descriptions, report_missing)
+    fed = {(c.dst, c.dst_var) for c in scenario.connections}
+    for name, spec in scenario.instances.items():
+        if isinstance(spec.decimation, bool) or not isinstance(spec.decimation, int) or spec.decimation < 1:
+            out.append(scenario.problem("error", f"instances.{name}.decimation",
+                                        f"decimation must be an integer >= 1, got {spec.decimation!r}"))
+    _check_parameters(scenario, mds, fed, out)
+    good = _check_connections(scenario, mds, out)
+    _check_unconnected(scenario, mds, out)
+    _check_outputs(scenario, mds, out)
+    _check_loops(scenario, mds, good, out)
+    return sort_problems(out)
