@@ -209,9 +209,13 @@ class Terrain(_Validated):
     rocks: int = 0                   # number of rocks in the static mesh
     rock_radius: tuple[float, float] = (0.01, 0.02)   # uniform range [m]
     rock_area: float = 3.0           # rocks scattered over a square of this half-width [m]
+    # Heightfield bumps (plant terrain "rough"; 0 = flat), over the rock_area square.
+    roughness: float = 0.0           # peak bump height above/below the mean [m]
+    roughness_wavelength: float = 0.15   # shortest bump wavelength [m]
 
-    _positive = ("mu",)
-    _nonnegative = ("rolling_friction", "contact_stiffness", "contact_damping", "rock_area")
+    _positive = ("mu", "roughness_wavelength")
+    _nonnegative = ("rolling_friction", "contact_stiffness", "contact_damping", "rock_area",
+                    "roughness")
 
 
 TERRAINS: dict[str, Terrain] = {
@@ -223,6 +227,9 @@ TERRAINS: dict[str, Terrain] = {
     # Sand with rocks: the sand surface plus rocks of 1-2 cm radius the wheels
     # strike and climb (one static mesh, plant notes pitfall 4).
     "sand_rock": Terrain("sand_rock", mu=0.45, rolling_friction=0.0065, rocks=300),
+    # Rough ground (plant option, not in the paper): packed dirt, mu ~ 0.8, c_rr ~ 0.03,
+    # with +-12 mm bumps (heightfield, plant notes 1): uneven load, twist and slip.
+    "rough": Terrain("rough", mu=0.8, rolling_friction=0.002, roughness=0.012),
 }
 
 

@@ -1,0 +1,453 @@
+"""CfmmrPlant: the PyBullet plant of the two-axle compliant-framed robot.
+
+Contract: docs/interfaces.md (CfmmrPlant); API shape: docs/core-api.md. Modelling
+choices and their measured reasons: ../shared/docs/plant-pybullet.md (cited below
+as "plant notes"). One DIRECT physics client per instance, every call passes its
+physicsClientId, so instances never affect each other.
+"""
+from __future__ import annotations
+
+import math
+import os
+import pickle
+import tempfile
+from dataclasses import replace
+from typing import Any, Mapping
+
+import numpy as np
+import pybullet as pb
+
+from components.parameters import DEFAULT, Parameters, check_gauge_positions, parse_gauge_positions
+from plant.model import PlantModel
+from plant.sensors import StrainGauges, encoder_angle, pair_pose, rotate, yaw_of
+from plant.terrain import build_terrain, terrain_by_name
+from plant.urdf import RobotLayout, build_urdf
+
+INPUTS = ("axle1.tau_left", "axle1.tau_right", "axle2.tau_left", "axle2.tau_right")
+_WHEEL_OUT = ("axle1.theta_left", "axle1.theta_right", "axle2.theta_left", "axle2.theta_right")
+_SLIP_OUT = ("axle1.slip_left", "axle1.slip_right", "axle2.slip_left", "axle2.slip_right")
+# Outputs of the contract (docs/interfaces.md, with the default 5 gauges) and the
+# extra diagnostics this plant adds; collision is a bool, everything else a float.
+OUTPUTS = (_WHEEL_OUT + ("strain1", "strain2", "strain3", "strain4", "strain5",
+                         "axle1.x", "axle1.y", "axle1.phi", "axle2.x", "axle2.y", "axle2.phi",
+                         "x_R", "y_R", "phi_R", "off_tracking", "collision"))
+DIAGNOSTICS = (_SLIP_OUT + ("gamma", "axle1.psi", "axle2.psi", "frame_twist", "rock_contacts",
+                            "rock_strike_steps"))
+# Below this speed the slip ratio's denominator is held, so a wheel at rest reads 0.
+_SLIP_SPEED_FLOOR = 0.01
+# Geometric collision margin of algorithms.md 8: same-side wheel centres < 2 r_w + 1 cm.
+_COLLISION_MARGIN = 0.01
+_STATE_VERSION = 1
+
+
+def _check_real(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+class CfmmrPlant:
+    """Two axles, four torque-driven wheels and an N-segment compliant frame in PyBullet.
+
+    Inputs (held over a step): axle1.tau_left, axle1.tau_right, axle2.tau_left,
+    axle2.tau_right [N.m], positive drives the robot forward; left = +y of the axle.
+    Outputs (docs/interfaces.md): quantized encoder angles, strain1..strainN at the
+    gauge stations, ground truth of C1, C2, R, off_tracking and the latched
+    collision flag; diagnostics: gamma, axle1.psi, axle2.psi (psi_i = phi_i - phi_R),
+    axle{1,2}.slip_{left,right} (longitudinal slip ratio (r_w w - v)/max(|r_w w|,|v|)),
+    frame_twist [rad], rock_contacts (robot-rock contact points now) and
+    rock_strike_steps (control steps so far with rock contact).
+    No direct feedthrough: the outputs of step() depend on inputs of earlier steps
+    and of this step only through the physics.
+    """
+
+    def __init__(self, terrain: str = "carpet", seed: int = 0,
+                 x0: float = DEFAULT.task.x0, y0: float = DEFAULT.task.y0,
+                 phi0: float = DEFAULT.task.phi0,
+                 physics_rate: float = DEFAULT.rates.physics_rate,
+                 strain_noise: float = DEFAULT.sensing.strain_noise,
+                 encoder_cpr: int = DEFAULT.sensing.encoder_cpr,
+                 n_segments: int | None = None,
+                 gauge_positions: str | tuple[float, ...] = DEFAULT.sensing.gauge_positions,
+                 control_rate: float = DEFAULT.rates.control_rate,
+                 model: PlantModel | None = None,
+                 parameters: Parameters = DEFAULT) -> None:
+        self._client = -1
+        self.terrain = terrain_by_name(terrain)
+        self.seed = self._check_seed(seed)
+        self.x0, self.y0, self.phi0 = (_check_real("x0", x0), _check_real("y0", y0),
+                                       _check_real("phi0", phi0))
+        self.physics_rate = _check_real("physics_rate", physics_rate)
+        self.control_rate = _check_real("control_rate", control_rate)
+        if self.physics_rate <= 0 or self.control_rate <= 0:
+            raise ValueError(f"physics_rate {physics_rate!r} Hz and control_rate {control_rate!r} Hz "
+                             "must be positive")
+        ratio = self.physics_rate / self.control_rate
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise ValueError(f"physics_rate must be an integer multiple of the control rate "
+                             f"{self.control_rate!r} Hz, got {physics_rate!r} Hz")
+        self.strain_noise = _check_real("strain_noise", strain_noise)
+        if self.strain_noise < 0:
+            raise ValueError(f"strain_noise must be non-negative, got {strain_noise!r}")
+        if isinstance(encoder_cpr, bool) or not isinstance(encoder_cpr, int) or encoder_cpr < 1:
+            raise ValueError(f"encoder_cpr must be a positive integer, got {encoder_cpr!r}")
+        self.encoder_cpr = encoder_cpr
+        self.gauge_positions = (parse_gauge_positions(gauge_positions) if isinstance(gauge_positions, str)
+                                else check_gauge_positions(tuple(gauge_positions)))
+        model = model or PlantModel()
+        if n_segments is not None:
+            model = replace(model, n_segments=n_segments)
+        self.model = model
+        self.parameters = parameters
+        self.layout: RobotLayout = build_urdf(parameters, model)
+        g = parameters.geometry
+        self._r_w, self._d = g.wheel_radius, g.half_axle_length
+        self._gauges = StrainGauges(model.n_segments, parameters.frame.thickness,
+                                    g.frame_length, self.gauge_positions)
+        self._strain_names = tuple(f"strain{j + 1}" for j in range(len(self.gauge_positions)))
+        fd, self._urdf_path = tempfile.mkstemp(prefix="cfmmr_", suffix=".urdf")
+        with os.fdopen(fd, "w") as f:
+            f.write(self.layout.urdf)
+        self._client = pb.connect(pb.DIRECT)
+        self._pd_plugin = -1
+        if model.springs == "pd_plugin":
+            self._pd_plugin = pb.loadPlugin("pdControlPlugin", physicsClientId=self._client)
+            if self._pd_plugin < 0:
+                raise RuntimeError("PyBullet's pdControlPlugin is not available; use springs='python'")
+        self._build()
+
+    @classmethod
+    def from_parameters(cls, p: Parameters, **overrides: Any) -> "CfmmrPlant":
+        """A plant with every default taken from the parameter set p."""
+        kwargs: dict[str, Any] = dict(x0=p.task.x0, y0=p.task.y0, phi0=p.task.phi0,
+                                      physics_rate=p.rates.physics_rate,
+                                      control_rate=p.rates.control_rate,
+                                      strain_noise=p.sensing.strain_noise,
+                                      encoder_cpr=p.sensing.encoder_cpr,
+                                      gauge_positions=p.sensing.gauge_positions, parameters=p)
+        kwargs.update(overrides)
+        return cls(**kwargs)
+
+    @staticmethod
+    def _check_seed(seed: Any) -> int:
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        return int(seed)
+
+    # ------------------------------------------------------------------ world
+    def _build(self) -> None:
+        """(Re)create the world exactly as at construction: same call sequence, so a
+        reset plant and a fresh one are bit-identical."""
+        c = self._client
+        pb.resetSimulation(physicsClientId=c)
+        pb.setPhysicsEngineParameter(fixedTimeStep=1.0 / self.physics_rate, numSubSteps=0,
+                                     deterministicOverlappingPairs=1, physicsClientId=c)
+        pb.setGravity(0.0, 0.0, -self.model.gravity, physicsClientId=c)
+        streams = np.random.SeedSequence(self.seed).spawn(3)
+        rock_rng = np.random.Generator(np.random.PCG64(streams[0]))
+        self._noise_rng = np.random.Generator(np.random.PCG64(streams[1]))
+        self._enc_phase = tuple(float(u) for u in
+                                np.random.Generator(np.random.PCG64(streams[2])).uniform(0.0, 1.0, 4))
+
+        self._build_pose = (self.x0, self.y0, self.phi0)
+        L = self.parameters.geometry.frame_length
+        cphi, sphi = math.cos(self.phi0), math.sin(self.phi0)
+        c2 = (self.x0 - 0.5 * L * cphi, self.y0 - 0.5 * L * sphi)
+        c1 = (self.x0 + 0.5 * L * cphi, self.y0 + 0.5 * L * sphi)
+        keepout = [(cx + s * -self._d * sphi, cy + s * self._d * cphi)
+                   for cx, cy in (c1, c2) for s in (1.0, -1.0)]
+        self.ground = build_terrain(c, self.terrain, rock_rng, keepout,
+                                    self.model.rock_keepout + self._r_w)
+        self._plane, self._rock_body = self.ground.plane, self.ground.rock_body
+        self.rocks = list(self.ground.rocks)
+
+        flags = (pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_SELF_COLLISION
+                 | pb.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT)
+        base_z = self._r_w + self.model.lift
+        self._body = pb.loadURDF(self._urdf_path, [c2[0], c2[1], base_z],
+                                 pb.getQuaternionFromEuler([0.0, 0.0, self.phi0]),
+                                 useFixedBase=self.model.fixed_base, flags=flags,
+                                 physicsClientId=c)
+        self._index_joints()
+        self._configure_dynamics()
+
+        self._ticks = 0
+        self._tau = [0.0, 0.0, 0.0, 0.0]
+        self._external: dict[int, tuple[float, float, float]] = {}
+        self._collision = False
+        self._rock_strike_steps = 0
+        self._outputs = self._measure()
+
+    def _index_joints(self) -> None:
+        c, body = self._client, self._body
+        by_name: dict[str, int] = {}
+        link_by_name: dict[str, int] = {}
+        for j in range(pb.getNumJoints(body, physicsClientId=c)):
+            info = pb.getJointInfo(body, j, physicsClientId=c)
+            by_name[info[1].decode()] = j
+            link_by_name[info[12].decode()] = j
+        lay = self.layout
+        self._wheel_idx = [by_name[n] for n in lay.wheel_joints]
+        self._frame_idx = [by_name[fj.name] for fj in lay.frame_joints]
+        self._bend_pos = [i for i, fj in enumerate(lay.frame_joints) if fj.kind == "bend"]
+        self._twist_pos = [i for i, fj in enumerate(lay.frame_joints) if fj.kind == "twist"]
+        self._k = [fj.stiffness for fj in lay.frame_joints]
+        self._c = [self.model.spring_damping * k for k in self._k]
+        self._front = link_by_name[lay.front_axle_link]
+        self._sensed_idx = self._wheel_idx + self._frame_idx
+        wl = [link_by_name[n] for n in lay.wheel_links]
+        # Collision pairs: a wheel of one axle with the other axle or its wheels.
+        front_set, rear_set = {self._front, wl[0], wl[1]}, {-1, wl[2], wl[3]}
+        self._collision_pairs = {(a, b) for a in front_set for b in rear_set
+                                 if not (a == self._front and b == -1)}
+        self._collision_pairs |= {(b, a) for a, b in self._collision_pairs}
+
+    def _configure_dynamics(self) -> None:
+        c, body, m = self._client, self._body, self.model
+        # Multibody default damping is 0.04 (pitfall 11); joint-velocity clamp 100 rad/s
+        # (pitfall 10).
+        pb.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0,
+                          maxJointVelocity=m.max_joint_velocity, physicsClientId=c)
+        for link in range(-1, pb.getNumJoints(body, physicsClientId=c)):
+            # Friction lives on the ground (pitfall 7).
+            pb.changeDynamics(body, link, lateralFriction=1.0, rollingFriction=0.0,
+                              spinningFriction=0.0, restitution=0.0,
+                              jointDamping=0.0, physicsClientId=c)
+        all_joints = list(range(pb.getNumJoints(body, physicsClientId=c)))
+        # Default velocity motors would hold every joint (pitfall 5).
+        pb.setJointMotorControlArray(body, all_joints, pb.VELOCITY_CONTROL,
+                                     forces=[0.0] * len(all_joints), physicsClientId=c)
+        if m.springs == "pd_plugin":
+            n = len(self._frame_idx)
+            # The plugin applies tau = kp (0 - q) + kd (0 - qdot) before every physics
+            # step, i.e. the explicit spring of plant notes 1, at C++ cost.
+            pb.setJointMotorControlArray(body, self._frame_idx, pb.PD_CONTROL,
+                                         targetPositions=[0.0] * n, targetVelocities=[0.0] * n,
+                                         positionGains=self._k, velocityGains=self._c,
+                                         forces=[1e9] * n, physicsClientId=c)
+
+    # ------------------------------------------------------------------ API
+    def reset(self, seed: int | None = None, x0: float | None = None, y0: float | None = None,
+              phi0: float | None = None) -> dict[str, float | bool]:
+        """Back to the state right after construction (optionally new seed / pose)."""
+        seed = self.seed if seed is None else self._check_seed(seed)
+        pose = tuple(getattr(self, n) if v is None else _check_real(n, v)
+                     for n, v in (("x0", x0), ("y0", y0), ("phi0", phi0)))
+        self.seed = seed
+        self.x0, self.y0, self.phi0 = pose
+        self._build()
+        return self.outputs()
+
+    def outputs(self) -> dict[str, float | bool]:
+        """Current outputs (right after construction/reset: the initial values)."""
+        return dict(self._outputs)
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s], from the integer physics-step count."""
+        return self._ticks / self.physics_rate
+
+    def set_axle_torque(self, axle: int, torque: tuple[float, float, float]) -> None:
+        """Hold an external torque (world frame) [N.m] on axle i's body at every
+        physics step: a disturbance / calibration hook, not part of the FMU contract."""
+        if axle not in (1, 2) or isinstance(axle, bool):
+            raise ValueError(f"axle must be 1 or 2, got {axle!r}")
+        vec = tuple(_check_real(f"torque[{k}]", v) for k, v in enumerate(torque))
+        if len(vec) != 3:
+            raise ValueError(f"torque must have 3 components, got {torque!r}")
+        link = self._front if axle == 1 else -1
+        if any(vec):
+            self._external[link] = vec
+        else:
+            self._external.pop(link, None)
+
+    def _substeps(self, dt: float) -> int:
+        dt = _check_real("dt", dt)
+        n = dt * self.physics_rate
+        if dt <= 0 or round(n) < 1 or abs(n - round(n)) > 1e-6:
+            raise ValueError(f"dt = {dt!r} s is not an integer number of physics steps at "
+                             f"physics_rate = {self.physics_rate!r} Hz")
+        return int(round(n))
+
+    def step(self, dt: float, inputs: Mapping[str, float]) -> dict[str, float | bool]:
+        """Advance by dt with the wheel torques held; return the outputs at t + dt."""
+        n = self._substeps(dt)
+        tau = list(self._tau)
+        for name, value in inputs.items():
+            try:
+                k = INPUTS.index(name)
+            except ValueError:
+                raise ValueError(f"unknown input {name!r}; inputs are {INPUTS}") from None
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"input {name} is {value!r}")
+            tau[k] = float(value)
+        self._tau = tau
+        c, body = self._client, self._body
+        wheels, frame = self._wheel_idx, self._frame_idx
+        python_springs = self.model.springs == "python"
+        controlled = wheels + frame
+        k, damp = self._k, self._c
+        external = list(self._external.items())
+        for _ in range(n):
+            if python_springs:
+                states = pb.getJointStates(body, frame, physicsClientId=c)
+                forces = tau + [-kj * s[0] - cj * s[1] for kj, cj, s in zip(k, damp, states)]
+                pb.setJointMotorControlArray(body, controlled, pb.TORQUE_CONTROL,
+                                             forces=forces, physicsClientId=c)
+            else:
+                # TORQUE_CONTROL is cleared after every stepSimulation (pitfall 5).
+                pb.setJointMotorControlArray(body, wheels, pb.TORQUE_CONTROL, forces=tau,
+                                             physicsClientId=c)
+            for link, torque in external:
+                pb.applyExternalTorque(body, link, torque, pb.WORLD_FRAME, physicsClientId=c)
+            pb.stepSimulation(physicsClientId=c)
+        self._ticks += n
+        self._outputs = self._measure()
+        return dict(self._outputs)
+
+    # ------------------------------------------------------------------ sensing
+    def _measure(self) -> dict[str, float | bool]:
+        c, body, r_w, d = self._client, self._body, self._r_w, self._d
+        p2, q2 = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+        v2, w2 = pb.getBaseVelocity(body, physicsClientId=c)
+        ls = pb.getLinkState(body, self._front, computeLinkVelocity=1,
+                             computeForwardKinematics=1, physicsClientId=c)
+        p1, q1, v1, w1 = ls[4], ls[5], ls[6], ls[7]
+        states = pb.getJointStates(body, self._sensed_idx, physicsClientId=c)
+        phi1, phi2 = yaw_of(q1), yaw_of(q2)
+        pair = pair_pose(p1[0], p1[1], phi1, p2[0], p2[1], phi2)
+
+        out: dict[str, float | bool] = {}
+        cpr, phase = self.encoder_cpr, self._enc_phase
+        for j in range(4):
+            out[_WHEEL_OUT[j]] = encoder_angle(states[j][0], phase[j], cpr)
+        frame_q = [s[0] for s in states[4:]]
+        strains = self._gauges.strains([frame_q[i] for i in self._bend_pos])
+        if self.strain_noise > 0:
+            noise = self._noise_rng.standard_normal(len(strains))
+            strains = [s + self.strain_noise * float(e) for s, e in zip(strains, noise)]
+        for name, s in zip(self._strain_names, strains):
+            out[name] = s
+        out.update({"axle1.x": p1[0], "axle1.y": p1[1], "axle1.phi": phi1,
+                    "axle2.x": p2[0], "axle2.y": p2[1], "axle2.phi": phi2,
+                    "x_R": pair.x_R, "y_R": pair.y_R, "phi_R": pair.phi_R,
+                    "off_tracking": pair.off_tracking})
+
+        # Wheel centres and longitudinal slip of each wheel (planar rolling speed
+        # r_w * joint rate against the centre velocity along the axle heading).
+        centres = []
+        for axle, (pos, quat, lin, ang) in enumerate(((p1, q1, v1, w1), (p2, q2, v2, w2))):
+            fwd = rotate(quat, (1.0, 0.0, 0.0))
+            for side, sign in enumerate((1.0, -1.0)):
+                rx, ry, rz = rotate(quat, (0.0, sign * d, 0.0))
+                centres.append((pos[0] + rx, pos[1] + ry, pos[2] + rz))
+                vx = lin[0] + ang[1] * rz - ang[2] * ry
+                vy = lin[1] + ang[2] * rx - ang[0] * rz
+                vz = lin[2] + ang[0] * ry - ang[1] * rx
+                v_long = vx * fwd[0] + vy * fwd[1] + vz * fwd[2]
+                v_roll = r_w * states[2 * axle + side][1]
+                denom = max(abs(v_roll), abs(v_long), _SLIP_SPEED_FLOOR)
+                out[_SLIP_OUT[2 * axle + side]] = (v_roll - v_long) / denom
+
+        if not self._collision:
+            limit = 2.0 * r_w + _COLLISION_MARGIN
+            if math.dist(centres[0], centres[2]) < limit or math.dist(centres[1], centres[3]) < limit:
+                self._collision = True
+            else:
+                pairs = self._collision_pairs
+                for cp in pb.getContactPoints(body, body, physicsClientId=c):
+                    if (cp[3], cp[4]) in pairs:
+                        self._collision = True
+                        break
+        rock_contacts = 0
+        if self._rock_body is not None:
+            rock_contacts = len(pb.getContactPoints(body, self._rock_body, physicsClientId=c))
+            if rock_contacts:
+                self._rock_strike_steps += 1
+        out["collision"] = self._collision
+        out["gamma"] = pair.gamma
+        out["axle1.psi"] = pair.psi1
+        out["axle2.psi"] = pair.psi2
+        out["frame_twist"] = sum(frame_q[i] for i in self._twist_pos)
+        out["rock_contacts"] = float(rock_contacts)
+        out["rock_strike_steps"] = float(self._rock_strike_steps)
+        return out
+
+    # ------------------------------------------------------------------ state
+    def _config_key(self) -> tuple:
+        # Rocks and bumps follow from the seed and the spawn pose they keep clear of.
+        return (self.terrain.name, self.seed, self.model, self.physics_rate, self.parameters,
+                self._build_pose)
+
+    def get_state(self) -> bytes:
+        """Picklable snapshot: the Bullet world (saveBullet bytes) plus the Python-side
+        state (noise RNG, encoder phases, held inputs, latches, tick count)."""
+        fd, path = tempfile.mkstemp(prefix="cfmmr_state_", suffix=".bullet")
+        os.close(fd)
+        try:
+            pb.saveBullet(path, physicsClientId=self._client)
+            with open(path, "rb") as f:
+                world = f.read()
+        finally:
+            os.unlink(path)
+        return pickle.dumps({
+            "version": _STATE_VERSION, "config": self._config_key(), "world": world,
+            "rng": self._noise_rng.bit_generator.state, "enc_phase": self._enc_phase,
+            "ticks": self._ticks, "tau": list(self._tau), "external": dict(self._external),
+            "collision": self._collision, "rock_strike_steps": self._rock_strike_steps,
+            "x0": (self.x0, self.y0, self.phi0), "outputs": dict(self._outputs),
+        })
+
+    def set_state(self, state: bytes) -> None:
+        """Restore a snapshot of get_state(); stepping then continues bit-identically."""
+        try:
+            s = pickle.loads(state)
+            ok = isinstance(s, dict) and s.get("version") == _STATE_VERSION
+        except Exception:
+            ok = False
+        if not ok:
+            raise ValueError("state is not a CfmmrPlant.get_state() snapshot")
+        if s["config"] != self._config_key():
+            raise ValueError(f"state was taken from a plant with terrain/seed/model "
+                             f"{s['config'][:3]!r}, this one is {self._config_key()[:3]!r}")
+        fd, path = tempfile.mkstemp(prefix="cfmmr_state_", suffix=".bullet")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(s["world"])
+            pb.restoreState(fileName=path, physicsClientId=self._client)
+        finally:
+            os.unlink(path)
+        self._noise_rng.bit_generator.state = s["rng"]
+        self._enc_phase = s["enc_phase"]
+        self._ticks = s["ticks"]
+        self._tau = list(s["tau"])
+        self._external = dict(s["external"])
+        self._collision = s["collision"]
+        self._rock_strike_steps = s["rock_strike_steps"]
+        self.x0, self.y0, self.phi0 = s["x0"]
+        self._outputs = dict(s["outputs"])
+
+    # ------------------------------------------------------------------ lifetime
+    def close(self) -> None:
+        """Disconnect the physics client and remove the generated URDF (idempotent)."""
+        if self._client >= 0:
+            try:
+                pb.disconnect(physicsClientId=self._client)
+            except pb.error:
+                pass
+            self._client = -1
+        path = getattr(self, "_urdf_path", None)
+        if path and os.path.exists(path):
+            os.unlink(path)
+
+    def __enter__(self) -> "CfmmrPlant":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass

@@ -1,0 +1,65 @@
+"""Plant-only modelling settings of the PyBullet CFMMR (docs/plant-pybullet.md 2, 4, 7).
+
+The physical parameters (geometry, frame material, masses, terrains, rates, sensing)
+come from components.parameters; this dataclass holds only the choices of the
+multibody discretisation and of the numerical scheme, which no controller sees.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+TORSION_MODES = ("none", "center")
+SPRING_MODES = ("pd_plugin", "python")
+
+
+@dataclass(frozen=True)
+class PlantModel:
+    """Discretisation and solver settings of the plant.
+
+    n_segments: N rigid frame segments (inscribed chord, plant notes 2); N + 1
+        bending joints with k = 2 EI / dL at the clamps and EI / dL inside.
+    torsion: "center" = one torsion joint at s = L/2 with k = GJ / L, or "none".
+    spring_damping: beta [s] of the joint springs, c = beta k (plant notes 4:
+        explicit damping lowers the stability limit, keep beta h omega_max^2 << 1).
+    springs: "pd_plugin" (C++ PD plugin, kp = k, kd = c, target 0) or "python"
+        (explicit torques from getJointStates); both act at every physics step.
+    max_joint_velocity: PyBullet's joint-velocity clamp [rad/s], raised from the
+        default 100 rad/s that silently limits the wheels (pitfall 10).
+    inertia_scale: factor on the frame-segment inertia tensors (mass scaling,
+        plant notes 4.3; keep <= 10, 1 = physical).
+    gravity: [m/s^2]; 0 for static calibration checks.
+    fixed_base: pin the rear axle (static calibration checks).
+    lift: raise the robot by this height [m] at spawn (calibration off the ground,
+        pitfall 14).
+    rock_keepout: rocks are not placed within this distance [m] of the initial
+        wheel contacts, so the robot never spawns inside a rock.
+    """
+
+    n_segments: int = 2
+    torsion: str = "center"
+    spring_damping: float = 2e-4
+    springs: str = "pd_plugin"
+    max_joint_velocity: float = 1000.0
+    inertia_scale: float = 1.0
+    gravity: float = 9.81
+    fixed_base: bool = False
+    lift: float = 0.0
+    rock_keepout: float = 0.15
+
+    def __post_init__(self) -> None:
+        if (not isinstance(self.n_segments, int) or isinstance(self.n_segments, bool)
+                or not 1 <= self.n_segments <= 16):
+            raise ValueError(f"n_segments must be an integer in 1..16, got {self.n_segments!r}")
+        if self.torsion not in TORSION_MODES:
+            raise ValueError(f"torsion must be one of {TORSION_MODES}, got {self.torsion!r}")
+        if self.springs not in SPRING_MODES:
+            raise ValueError(f"springs must be one of {SPRING_MODES}, got {self.springs!r}")
+        for name in ("spring_damping", "gravity", "lift", "rock_keepout"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be a finite non-negative number, got {value!r}")
+        for name in ("max_joint_velocity", "inertia_scale"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise ValueError(f"{name} must be a finite positive number, got {value!r}")

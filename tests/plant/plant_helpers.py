@@ -1,0 +1,62 @@
+"""Shared helpers of the plant tests (plain module, not a conftest, so it cannot clash)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from components.parameters import DEFAULT
+from plant import INPUTS
+
+P = DEFAULT
+EI = P.frame.EI
+L = P.geometry.frame_length
+R_W = P.geometry.wheel_radius
+D = P.geometry.half_axle_length
+DT = P.rates.dt
+WHEELS = ("axle1.theta_left", "axle1.theta_right", "axle2.theta_left", "axle2.theta_right")
+SLIPS = ("axle1.slip_left", "axle1.slip_right", "axle2.slip_left", "axle2.slip_right")
+
+
+def torques(front_left: float, front_right: float, rear_left: float, rear_right: float) -> dict:
+    return dict(zip(INPUTS, (front_left, front_right, rear_left, rear_right)))
+
+
+def psi_of_curvature(kappa: float, length: float = L) -> float:
+    """Root of 2 psi = kappa L cos psi (eq. 11, algorithms.md 4.2), by Newton."""
+    psi = kappa * length / 2.0
+    for _ in range(50):
+        psi -= (2.0 * psi - kappa * length * math.cos(psi)) / (2.0 + kappa * length * math.sin(psi))
+    return psi
+
+
+def fit_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """Least-squares (Kasa) circle through the points: (xc, yc, radius)."""
+    a = np.column_stack([x, y, np.ones_like(x)])
+    b = x * x + y * y
+    sol, *_ = np.linalg.lstsq(a, b, rcond=None)
+    xc, yc = sol[0] / 2.0, sol[1] / 2.0
+    return xc, yc, math.sqrt(sol[2] + xc * xc + yc * yc)
+
+
+def odometry_error(outputs: list[dict], start: dict) -> float:
+    """Final position error of R from dead reckoning both axles on the encoders
+    (true r_w and d) against the ground truth, algorithms.md 6.1's 3-state form."""
+    err = 0.0
+    ends = []
+    for axle in (1, 2):
+        x, y, phi = start[f"axle{axle}.x"], start[f"axle{axle}.y"], start[f"axle{axle}.phi"]
+        prev_l, prev_r = start[f"axle{axle}.theta_left"], start[f"axle{axle}.theta_right"]
+        for o in outputs:
+            tl, tr = o[f"axle{axle}.theta_left"], o[f"axle{axle}.theta_right"]
+            ds = R_W * ((tl - prev_l) + (tr - prev_r)) / 2.0
+            dphi = R_W * ((tr - prev_r) - (tl - prev_l)) / (2.0 * D)
+            x += ds * math.cos(phi + dphi / 2.0)
+            y += ds * math.sin(phi + dphi / 2.0)
+            phi += dphi
+            prev_l, prev_r = tl, tr
+        ends.append((x, y))
+    xr, yr = (ends[0][0] + ends[1][0]) / 2.0, (ends[0][1] + ends[1][1]) / 2.0
+    last = outputs[-1]
+    err = math.hypot(xr - last["x_R"], yr - last["y_R"])
+    return err

@@ -1,0 +1,96 @@
+"""Reproducibility, isolation and snapshots (docs/plant-pybullet.md pitfall 15; core-api.md)."""
+import pickle
+import subprocess
+import sys
+
+import pytest
+
+from plant_helpers import DT, torques
+from plant import CfmmrPlant
+
+TAU = torques(0.15, 0.25, 0.22, 0.12)
+
+_SCRIPT = """
+import hashlib, sys
+from plant import CfmmrPlant
+tau = dict(zip(("axle1.tau_left", "axle1.tau_right", "axle2.tau_left", "axle2.tau_right"),
+               (0.15, 0.25, 0.22, 0.12)))
+p = CfmmrPlant(terrain="sand_rock", seed=7)
+h = hashlib.sha256()
+for _ in range(100):
+    h.update(repr(sorted(p.step(0.01, tau).items())).encode())
+sys.stderr.write("DIGEST " + h.hexdigest() + "\\n")
+"""
+
+
+def _run(plant: CfmmrPlant, steps: int) -> list[dict]:
+    return [plant.step(DT, TAU) for _ in range(steps)]
+
+
+def _digest_here() -> str:
+    import hashlib
+    h = hashlib.sha256()
+    with CfmmrPlant(terrain="sand_rock", seed=7) as p:
+        for _ in range(100):
+            h.update(repr(sorted(p.step(0.01, TAU).items())).encode())
+    return h.hexdigest()
+
+
+def test_same_seed_is_bit_identical_within_and_across_processes():
+    here = _digest_here()
+    assert _digest_here() == here
+    # pybullet prints its build banner on stdout, so the digest goes to stderr.
+    res = subprocess.run([sys.executable, "-c", _SCRIPT], capture_output=True, text=True, check=True)
+    digest = [l for l in res.stderr.splitlines() if l.startswith("DIGEST ")][0].split()[1]
+    assert digest == here
+
+
+def test_different_seeds_give_different_noise_and_rocks():
+    with CfmmrPlant(seed=1) as a, CfmmrPlant(seed=2) as b:
+        oa, ob = a.outputs(), b.outputs()
+        assert oa["strain1"] != ob["strain1"]
+        assert abs(oa["strain1"]) < 6 * a.strain_noise     # noise of the stated size
+    with CfmmrPlant(terrain="sand_rock", seed=1) as a, CfmmrPlant(terrain="sand_rock", seed=2) as b:
+        assert a.rocks != b.rocks
+        assert _run(a, 150)[-1]["x_R"] != _run(b, 150)[-1]["x_R"]
+
+
+def test_two_instances_do_not_affect_each_other():
+    with CfmmrPlant(terrain="carpet", seed=3) as alone:
+        ref = _run(alone, 80)
+    with CfmmrPlant(terrain="carpet", seed=3) as a, CfmmrPlant(terrain="sand_rock", seed=4) as b:
+        got = []
+        for _ in range(80):
+            got.append(a.step(DT, TAU))
+            b.step(DT, torques(1.0, -1.0, 0.3, 0.3))
+    assert got == ref
+
+
+@pytest.mark.parametrize("terrain", ["carpet", "sand_rock"])
+def test_set_state_continues_bit_identically(terrain):
+    with CfmmrPlant(terrain=terrain, seed=5) as plant:
+        _run(plant, 120)
+        state = plant.get_state()
+        pickle.loads(pickle.dumps(state))          # picklable
+        time_at = plant.time
+        first = _run(plant, 80)
+        plant.set_state(state)
+        assert plant.time == time_at
+        assert _run(plant, 80) == first
+        with CfmmrPlant(terrain=terrain, seed=5) as other:    # another instance too
+            other.set_state(state)
+            assert _run(other, 80) == first
+        with CfmmrPlant(terrain=terrain, seed=6) as wrong:
+            with pytest.raises(ValueError, match="state"):
+                wrong.set_state(state)
+
+
+def test_reset_equals_a_fresh_instance_and_outputs_do_not_step():
+    with CfmmrPlant(terrain="sand", seed=9) as plant:
+        initial = plant.outputs()
+        assert plant.outputs() == initial
+        _run(plant, 50)
+        assert plant.reset() == initial
+        again = _run(plant, 50)
+    with CfmmrPlant(terrain="sand", seed=9) as fresh:
+        assert _run(fresh, 50) == again

@@ -1,0 +1,73 @@
+"""Bad input raises ValueError naming the value; no blow-up over 60 s (plant notes 4)."""
+import math
+
+import pybullet as pb
+import pytest
+
+from plant_helpers import DT, R_W, WHEELS, torques
+from plant import CfmmrPlant, PlantModel
+
+
+@pytest.mark.parametrize("kwargs, word", [
+    ({"terrain": "moon"}, "moon"),
+    ({"physics_rate": 240.0}, "240"),
+    ({"physics_rate": float("nan")}, "physics_rate"),
+    ({"seed": -1}, "seed"),
+    ({"x0": float("inf")}, "x0"),
+    ({"strain_noise": -1e-6}, "strain_noise"),
+    ({"encoder_cpr": 0}, "encoder_cpr"),
+    ({"n_segments": 0}, "n_segments"),
+    ({"gauge_positions": "0,0.5,0.4"}, "gauge_positions"),
+])
+def test_bad_parameters_raise_value_error(kwargs, word):
+    with pytest.raises(ValueError, match=word):
+        CfmmrPlant(**kwargs)
+
+
+def test_bad_inputs_raise_and_leave_the_state_unchanged():
+    with CfmmrPlant() as plant:
+        plant.step(DT, torques(0.1, 0.1, 0.1, 0.1))
+        before = plant.get_state()
+        with pytest.raises(ValueError, match=r"input axle2.tau_left is nan"):
+            plant.step(DT, {"axle1.tau_left": 0.3, "axle2.tau_left": float("nan")})
+        with pytest.raises(ValueError, match="axle1.tau_right is inf"):
+            plant.step(DT, {"axle1.tau_right": math.inf})
+        with pytest.raises(ValueError, match="axle3.tau_left"):
+            plant.step(DT, {"axle3.tau_left": 0.0})
+        with pytest.raises(ValueError, match="0.0125"):
+            plant.step(0.0125, {})          # 12.5 physics steps
+        assert plant.get_state() == before
+        # Missing inputs keep their previous value.
+        a = plant.step(DT, {})
+        plant.set_state(before)
+        assert plant.step(DT, torques(0.1, 0.1, 0.1, 0.1)) == a
+
+
+def test_no_blow_up_in_60_s_on_every_terrain():
+    for terrain in ("carpet", "sand", "sand_rock", "rough"):
+        with CfmmrPlant(terrain=terrain, seed=11, x0=-1.0, y0=-1.0) as plant:
+            c, body = plant._client, plant._body
+            out = plant.outputs()
+            prev = [out[w] for w in WHEELS]
+            for k in range(6000):
+                t = k * DT
+                # Wheel-speed P loop on the encoders: 0.25 m/s S-turns forward, then
+                # back, with +-0.3 N.m torque saturation (beyond sand traction, so the
+                # wheels also slip), over the rocks on sand_rock, inside the 3 m field.
+                v = 0.25 if (k // 1500) % 2 == 0 else -0.25
+                dw = 2.0 * math.sin(2 * math.pi * t / 7.0)
+                cmd = (v / R_W - dw, v / R_W + dw, v / R_W + dw, v / R_W - dw)
+                rate = [(out[w] - p) / DT for w, p in zip(WHEELS, prev)]
+                prev = [out[w] for w in WHEELS]
+                tau = [max(-0.3, min(0.3, 0.1 * (wc - r))) for wc, r in zip(cmd, rate)]
+                out = plant.step(DT, torques(*tau))
+                if k % 100 == 0:
+                    values = [v for v in out.values() if not isinstance(v, bool)]
+                    assert all(math.isfinite(v) for v in values), (terrain, t)
+                    lin, ang = pb.getBaseVelocity(body, physicsClientId=c)
+                    assert math.hypot(*lin) < 1.0 and math.hypot(*ang) < 10.0, (terrain, t)
+                    joints = pb.getJointStates(body, plant._frame_idx, physicsClientId=c)
+                    assert max(abs(s[0]) for s in joints) < 0.6, (terrain, t)
+                    assert max(abs(s[1]) for s in joints) < 5.0, (terrain, t)
+            assert not out["collision"]
+            assert abs(out["x_R"]) < 3.0 and abs(out["y_R"]) < 3.0
