@@ -15,7 +15,7 @@ from dataclasses import replace
 from typing import Any, Mapping
 
 import numpy as np
-import pybullet as pb
+from plant._pybullet import pb
 
 from components.parameters import DEFAULT, Parameters, check_gauge_positions, parse_gauge_positions
 from plant.model import PlantModel

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as pb
+from plant._pybullet import pb
 
 from components.parameters import TERRAINS, Terrain
 

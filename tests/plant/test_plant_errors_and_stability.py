@@ -1,7 +1,7 @@
 """Bad input raises ValueError naming the value; no blow-up over 60 s (plant notes 4)."""
 import math
 
-import pybullet as pb
+from plant._pybullet import pb
 import pytest
 
 from plant_helpers import DT, R_W, WHEELS, torques

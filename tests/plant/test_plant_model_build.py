@@ -1,7 +1,7 @@
 """The generated multibody matches the parameter set (docs/plant-pybullet.md 2, pitfalls 1-3)."""
 import math
 
-import pybullet as pb
+from plant._pybullet import pb
 import pytest
 
 from components.parameters import DEFAULT

@@ -1,7 +1,7 @@
 """Terrains: sand slips, rocks strike (docs/plant-pybullet.md 1, 3.2, pitfalls 4, 7, 8)."""
 import math
 
-import pybullet as pb
+from plant._pybullet import pb
 import pytest
 
 from plant_helpers import DT, SLIPS, odometry_error, torques

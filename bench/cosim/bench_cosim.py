@@ -1,0 +1,150 @@
+"""Co-simulation overhead benchmark (issue 5): test 1 of the paper, 60 s.
+
+Measures, in one process run:
+  1. the full co-simulation (K, D1, D2, S1, S2, plant) with our master,
+     Gauss-Seidel (the default) and Jacobi;
+  2. the plant FMU alone replaying the torques recorded in (1), with the same
+     FMI calls per step as in the co-simulation (set the 4 torques, doStep, get
+     the outputs the co-simulation reads), no master, no recording; the replay
+     must reproduce the co-simulated plant trajectory bit for bit (checked);
+  3. the same co-simulation on libcosim (Jacobi, from the exported SSP).
+
+Reports wall time of the stepping loop (initialization excluded), real-time
+factor (simulated s per wall s) and the ratios: full / plant alone (target
+<= 1.5) and ours Jacobi / libcosim (same trajectory; target <= 1).
+
+Usage (from the repository root, project FMUs built):
+    .venv/bin/python bench/cosim/bench_cosim.py [--stop-time 60] [--repeat 1]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def plant_alone(scenario, torques: np.ndarray, outputs: list[str], check: dict[str, np.ndarray]) -> float:
+    """Step the plant FMU alone with the recorded torques; return the stepping wall time."""
+    from orchestrator.master import step_fraction, tick_count
+    from orchestrator.slave import FmuSlave
+
+    spec = scenario.instances["plant"]
+    plant = FmuSlave("plant", spec.fmu, spec.parameters)
+    inputs = [f"axle{i}.tau_{s}" for i in (1, 2) for s in ("left", "right")]
+    in_buf = np.zeros(4)
+    out_buf = np.zeros(len(outputs))
+    plant.instantiate()
+    plant.setup(scenario.start_time, scenario.stop_time)
+    plant.enter_initialization()
+    plant.exit_initialization()
+    push, pull = plant.bind(inputs, in_buf, outputs, out_buf)
+    step = plant.step_function()
+    n = tick_count(scenario.start_time, scenario.stop_time, step_fraction(scenario.step_size))
+    frac = step_fraction(scenario.step_size)
+    B, C = frac.numerator, frac.denominator
+    xr = np.empty(n + 1)
+    ix = outputs.index("x_R")
+    pull()
+    xr[0] = out_buf[ix]
+    t0 = time.perf_counter()
+    for k in range(n):
+        in_buf[:] = torques[k]
+        push()
+        t = (k * B) / C
+        step(t, ((k + 1) * B) / C - t)
+        pull()
+        xr[k + 1] = out_buf[ix]
+    wall = time.perf_counter() - t0
+    plant.terminate()
+    plant.free()
+    if not np.array_equal(xr, check["plant.x_R"]):
+        raise SystemExit("the replayed plant does not reproduce the co-simulated trajectory: "
+                         f"max |dx_R| = {np.abs(xr - check['plant.x_R']).max():g}")
+    return wall
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--stop-time", type=float, default=60.0)
+    ap.add_argument("--repeat", type=int, default=1, help="repeat each measurement, keep the best")
+    ap.add_argument("--json", type=Path, default=None, help="also write the numbers here")
+    args = ap.parse_args()
+
+    from orchestrator.config import load_scenario
+    from orchestrator.recorder import read_csv
+    from orchestrator.runner import run
+
+    sc = load_scenario("builtin:default", stop_time=args.stop_time)
+    sim = sc.stop_time - sc.start_time
+    plant_out = sorted({c.src_var for c in sc.connections if c.src == "plant"} | {"x_R"})
+    tau_cols = [f"D{i}.tau_{s}" for i in (1, 2) for s in ("left", "right")]
+    results: dict[str, dict] = {}
+    with tempfile.TemporaryDirectory(prefix="cfmmr-bench-") as tmp:
+        for alg in ("gauss-seidel", "jacobi"):
+            best = None
+            for r in range(args.repeat):
+                res = run(sc, out_dir=Path(tmp) / f"{alg}-{r}", quiet=True, algorithm=alg)
+                info = json.loads((res.out_dir / "run.json").read_text())
+                if res.status != "ok":
+                    raise SystemExit(f"{alg} run failed: {res.message}")
+                if best is None or info["step_time"] < best[1]["step_time"]:
+                    best = (res, info)
+            res, info = best
+            cols = read_csv(res.out_dir / "timeseries.csv")
+            # the plant steps over [t_k, t_k+1] with D's torques published at t_k+1 (GS: D before
+            # the plant) or at t_k (Jacobi)
+            taus = np.column_stack([cols[c] for c in tau_cols])
+            taus = taus[1:] if alg == "gauss-seidel" else taus[:-1]
+            alone = min(plant_alone(sc, taus, plant_out, cols) for _ in range(args.repeat))
+            results[f"ours-{alg}"] = {"step_time": info["step_time"], "rtf": sim / info["step_time"],
+                                      "instance_time": info["instance_time"], "E": (res.summary or {}).get("E")}
+            results[f"plant-alone-{alg}"] = {"step_time": alone, "rtf": sim / alone}
+        best = None
+        for r in range(args.repeat):
+            res = run(sc, out_dir=Path(tmp) / f"lc-{r}", quiet=True, engine="libcosim")
+            info = json.loads((res.out_dir / "run.json").read_text())
+            if res.status != "ok":
+                raise SystemExit(f"libcosim run failed: {res.message}")
+            if best is None or info["step_time"] < best["step_time"]:
+                best = info
+        results["libcosim"] = {"step_time": best["step_time"], "rtf": sim / best["step_time"],
+                               "load_time": best["init_time"]}
+        a = read_csv(Path(tmp) / "jacobi-0" / "timeseries.csv")
+        b = read_csv(Path(tmp) / "lc-0" / "timeseries.csv")
+        same = all(np.array_equal(a[k][1:], b[k][1:]) for k in a)
+
+    print(f"test 1 (builtin:default), {sim:g} s simulated, h = {sc.step_size:g} s, "
+          f"{int(round(sim / sc.step_size))} steps")
+    print(f"{'configuration':34s} {'wall [s]':>9s} {'RTF':>7s}")
+    for k, v in results.items():
+        print(f"{k:34s} {v['step_time']:9.3f} {v['rtf']:7.2f}")
+    gs, pg = results["ours-gauss-seidel"]["step_time"], results["plant-alone-gauss-seidel"]["step_time"]
+    jc, pj = results["ours-jacobi"]["step_time"], results["plant-alone-jacobi"]["step_time"]
+    lc = results["libcosim"]["step_time"]
+    ratios = {"full_gs_over_plant_alone": gs / pg, "full_jacobi_over_plant_alone": jc / pj,
+              "ours_jacobi_over_libcosim": jc / lc, "ours_gs_over_libcosim": gs / lc}
+    print(f"full co-simulation / plant alone: GS {ratios['full_gs_over_plant_alone']:.2f}, "
+          f"Jacobi {ratios['full_jacobi_over_plant_alone']:.2f} (target <= 1.5)")
+    print(f"ours / libcosim: Jacobi {ratios['ours_jacobi_over_libcosim']:.2f} (same trajectory: "
+          f"{'bit-identical' if same else 'DIFFERENT'}), GS {ratios['ours_gs_over_libcosim']:.2f} (target <= 1)")
+    inst = results["ours-gauss-seidel"]["instance_time"]
+    print("time per instance (ours, GS) [s]: " + ", ".join(f"{n} {t:.2f}" for n, t in inst.items()))
+    overhead = gs - sum(inst.values())
+    ratios["master_overhead_s"] = overhead
+    ratios["master_overhead_fraction"] = overhead / gs
+    print(f"master overhead outside the FMU calls (exchange, scheduling, NaN check, recording): "
+          f"{overhead:.3f} s = {overhead / gs * 100:.1f} % of the co-simulation, "
+          f"{overhead / (sim / sc.step_size) * 1e6:.1f} us per step")
+    if args.json:
+        args.json.write_text(json.dumps({"results": results, "ratios": ratios, "jacobi_equals_libcosim": same},
+                                        indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

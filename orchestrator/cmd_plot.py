@@ -1,0 +1,37 @@
+"""Plot a run folder into RUN/plots/: the path of R and of the wheels with the
+robot drawn at chosen times (like the paper's Fig. 6), the error components
+E_k, E_d, E_s over time, the wheel torques and the frame bend. Panels whose
+signals were not recorded are skipped with a message."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _times(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--times expects comma-separated seconds, e.g. 4,12,60; got {text!r}")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("run", type=Path, help="run folder (holding timeseries.csv and run.json)")
+    parser.add_argument("--times", type=_times, default=[4.0, 12.0, 60.0], metavar="T1,T2,...",
+                        help="times at which the robot is drawn on the path (default: 4,12,60)")
+
+
+def main(args: argparse.Namespace) -> int:
+    from .plot import plot_run
+
+    try:
+        written, skipped = plot_run(args.run, times=args.times)
+    except (OSError, ValueError) as exc:
+        print(f"cfmmr plot: {exc}", file=sys.stderr)
+        return 2
+    for msg in skipped:
+        print(msg, file=sys.stderr)
+    for p in written:
+        print(p)
+    return 0 if written else 1

@@ -1,0 +1,291 @@
+"""Run a scenario on libcosim (libcosimpy 0.0.6) and write the same results folder.
+
+How: the scenario is exported as an SSP package directory (orchestrator.ssp,
+FMUs symlinked) with the ``osp:FixedStepAlgorithm`` base step and
+``osp:StepSizeHint`` decimations, and loaded with
+``CosimExecution.from_ssp_file``; libcosim applies the ``.ssv`` parameter
+sets itself. Times are integer nanoseconds: the base step must be a whole
+number of ns.
+
+What libcosim computes: its fixed-step algorithm is Jacobi (every simulator
+steps on the values of the previous communication point, in a worker thread
+pool) with per-simulator decimation, i.e. our master's ``jacobi`` mode. It
+passes each doStep t = ns / 1e9 and h = t_next - t, exactly like our master,
+so trajectories agree with ours in Jacobi mode bit for bit (checked on the
+test FMUs and on the paper's test 1, 60 s), and with our Gauss-Seidel within
+the coupling difference.
+
+Observation: Real and Integer variables are recorded by a buffered
+time-series observer (which also holds the values at t0 after
+initialization); Boolean variables, which libcosim's time-series observer does
+not support, are read after every step with a last-value observer; their t0
+value is not observable (libcosim initializes inside its first step) and is
+written as nan. libcosim does not shorten a decimated simulator's last step,
+so the stop time should be a multiple of every instance's step.
+
+A failed step (fmi2Discard/Error/Fatal) ends the run with libcosim's error
+message; non-finite recorded outputs are reported like our master does (the
+first one in time), and the rows after them are dropped.
+"""
+from __future__ import annotations
+
+import ctypes
+import datetime as _dt
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..runner import (Progress, RunResult, _resolved, default_out_dir, finish_folder, fmu_checksums,
+                      recorded_columns, seeds, versions)
+
+if TYPE_CHECKING:
+    from ..config import Scenario
+
+
+class LibcosimError(RuntimeError):
+    pass
+
+
+def _lib():
+    from libcosimpy._internal import libcosimc
+
+    return libcosimc()
+
+
+def _fn(name: str, restype, argtypes):
+    # lib[name] gives a fresh function object: our argtypes never clash with libcosimpy's
+    f = _lib()[name]
+    f.restype = restype
+    f.argtypes = argtypes
+    return f
+
+
+def _last_error() -> str:
+    f = _fn("cosim_last_error_message", ctypes.c_char_p, [])
+    msg = f()
+    return msg.decode("utf-8", "replace") if msg else "unknown libcosim error"
+
+
+def run_libcosim(scenario: "Scenario", *, out_dir: Path | None = None, quiet: bool = False,
+                 algorithm: str | None = None, record_every: int = 1) -> RunResult:
+    """Run `scenario` on libcosim; see the module docstring."""
+    from fmpy import read_model_description
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    from ..master import step_fraction, tick_count
+    from ..ssp import build_package, ns_duration
+
+    notes: list[str] = []
+    if algorithm == "gauss-seidel":
+        raise ValueError("libcosim's fixed-step algorithm is Jacobi; use --algorithm jacobi "
+                         "(or our engine for Gauss-Seidel)")
+    if scenario.algorithm != "jacobi" and algorithm is None:
+        notes.append(f"the scenario asks for {scenario.algorithm}; libcosim's fixed-step algorithm is Jacobi")
+    h = float(scenario.step_size)
+    h_ns = ns_duration(h)
+    if h_ns <= 0 or abs(h_ns * 1e-9 - h) > 1e-12 * max(h, 1.0) * 1e3:
+        raise ValueError(f"step_size {h!r} s is not a whole number of nanoseconds (libcosim's time unit)")
+    n_ticks = tick_count(scenario.start_time, scenario.stop_time, step_fraction(h))
+    for name, spec in scenario.instances.items():
+        if n_ticks % spec.decimation:
+            notes.append(f"{name}: the stop time is not a multiple of its step "
+                         f"({spec.decimation} x {h} s); libcosim does not shorten its last step")
+
+    mds = {}
+    cache: dict[Path, Any] = {}
+    for name, spec in scenario.instances.items():
+        p = Path(spec.fmu).resolve()
+        if p not in cache:
+            cache[p] = read_model_description(str(p))
+        mds[name] = cache[p]
+
+    def var(full: str):
+        inst, _, v = full.partition(".")
+        md = mds.get(inst)
+        if md is None:
+            return None
+        return next((x for x in md.modelVariables if x.name == v), None)
+
+    cols, more = recorded_columns(scenario, lambda full: var(full) is not None)
+    notes += more
+    out_dir = Path(out_dir) if out_dir is not None else default_out_dir(scenario.name)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    pkg = Path(tempfile.mkdtemp(prefix="cfmmr-libcosim-"))
+    status, message = "ok", None
+    steps_done = 0
+    wall = load = 0.0
+    t_load = time.perf_counter()
+    try:
+        build_package(scenario, pkg, link_fmus=True, algorithm="jacobi")
+        log_output_level(CosimLogLevel.ERROR)
+        try:
+            ex = CosimExecution.from_ssp_file(str(pkg))
+        except AssertionError:
+            raise LibcosimError(f"libcosim could not load the exported SSP: {_last_error()}") from None
+        idx = {name: ex.slave_index_from_instance_name(name) for name in scenario.instances}
+        missing = [n for n, i in idx.items() if i is None]
+        if missing:
+            raise LibcosimError(f"libcosim did not create instance(s) {', '.join(missing)}")
+        from libcosimpy.CosimObserver import CosimObserver
+
+        ts = CosimObserver.create_time_series(buffer_size=n_ticks + 1)
+        lv = CosimObserver.create_last_value()
+        ex.add_observer(ts)
+        ex.add_observer(lv)
+        kinds: list[tuple[str, int, int, str]] = []  # (column, slave, vr, kind)
+        integer_columns = []
+        for c in cols:
+            v = var(c)
+            inst = c.partition(".")[0]
+            t = "Integer" if v.type == "Enumeration" else v.type
+            if t not in ("Real", "Integer", "Boolean"):
+                raise LibcosimError(f"cannot record {c}: {v.type} variables are not supported")
+            if t != "Real":
+                integer_columns.append(c)
+            if t == "Real":
+                ok = ts.start_time_series(idx[inst], v.valueReference, CosimVariableType.REAL)
+            elif t == "Integer":
+                ok = ts.start_time_series(idx[inst], v.valueReference, CosimVariableType.INTEGER)
+            else:
+                ok = True
+            if not ok:
+                raise LibcosimError(f"libcosim cannot observe {c}: {_last_error()}")
+            kinds.append((c, idx[inst], v.valueReference, t))
+        bools = [(i, s, vr) for i, (c, s, vr, t) in enumerate(kinds) if t == "Boolean"]
+        bool_rows = np.full((n_ticks + 1, len(bools)), np.nan) if bools else None
+        get_bool = _fn("cosim_observer_slave_get_boolean", ctypes.c_int,
+                       [ctypes.c_void_p, ctypes.c_int, ctypes.POINTER(ctypes.c_uint32), ctypes.c_size_t,
+                        ctypes.POINTER(ctypes.c_bool)])
+        lv_ptr = ctypes.cast(lv.ptr(), ctypes.c_void_p)
+        bool_arrays = [((ctypes.c_uint32 * 1)(vr), (ctypes.c_bool * 1)()) for _, _, vr in bools]
+
+        chunk = 1 if bools else max(1, min(1000, n_ticks // 100))
+        progress = Progress(n_ticks, lambda k: scenario.start_time + k * h, float(scenario.stop_time), quiet)
+        wall0 = time.perf_counter()
+        load = wall0 - t_load
+        try:
+            while steps_done < n_ticks:
+                k = min(chunk, n_ticks - steps_done)
+                if not ex.step(k):
+                    status = "failed"
+                    err = _last_error()
+                    # the steps of this chunk completed before the failure are kept
+                    reached = (int(ex.status().current_time) - ns_duration(scenario.start_time)) // h_ns
+                    steps_done = max(steps_done, min(int(reached), n_ticks))
+                    message = (f"libcosim step from t = {scenario.start_time + steps_done * h:.9g} s "
+                               f"failed: {err}")
+                    break
+                steps_done += k
+                if bools:
+                    for j, (i, s, vr) in enumerate(bools):
+                        vrs, val = bool_arrays[j]
+                        get_bool(lv_ptr, s, vrs, 1, val)
+                        bool_rows[steps_done, j] = float(val[0])
+                progress(steps_done)
+        except KeyboardInterrupt:
+            status = "interrupted"
+            message = f"interrupted (Ctrl-C) at t = {scenario.start_time + steps_done * h:.9g} s"
+        finally:
+            wall = time.perf_counter() - wall0
+            progress.close()
+
+        # fetch the time series: steps 0 .. steps_done
+        n = steps_done + 1
+        data = np.full((n, len(cols)), np.nan)
+        sampled = np.zeros((n, len(cols)), dtype=bool)
+        times = np.arange(n) * h_ns + ns_duration(scenario.start_time)
+        get_real = _fn("cosim_observer_slave_get_real_samples", ctypes.c_int64,
+                       [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint32, ctypes.c_int64, ctypes.c_size_t,
+                        ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64),
+                        ctypes.POINTER(ctypes.c_int64)])
+        get_int = _fn("cosim_observer_slave_get_integer_samples", ctypes.c_int64,
+                      [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint32, ctypes.c_int64, ctypes.c_size_t,
+                       ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int64),
+                       ctypes.POINTER(ctypes.c_int64)])
+        ts_ptr = ctypes.cast(ts.ptr(), ctypes.c_void_p)
+        steps_arr = (ctypes.c_int64 * n)()
+        times_arr = (ctypes.c_int64 * n)()
+        for i, (c, s, vr, t) in enumerate(kinds):
+            if t == "Boolean":
+                continue
+            vals = (ctypes.c_double * n)() if t == "Real" else (ctypes.c_int * n)()
+            got = (get_real if t == "Real" else get_int)(ts_ptr, s, vr, 0, n, vals, steps_arr, times_arr)
+            if got < 0:
+                raise LibcosimError(f"libcosim time series of {c}: {_last_error()}")
+            col = np.frombuffer(vals, dtype=np.float64 if t == "Real" else np.intc)[:got].astype(float)
+            st = np.frombuffer(steps_arr, dtype=np.int64)[:got]
+            keep = st < n
+            data[st[keep], i] = col[keep]
+            sampled[st[keep], i] = True
+        # a decimated simulator is only sampled after its own steps: hold its last value
+        for i in range(len(cols)):
+            if kinds[i][3] == "Boolean" or sampled[:, i].all():
+                continue
+            last = np.maximum.accumulate(np.where(sampled[:, i], np.arange(n), -1))
+            ok = last >= 0
+            data[ok, i] = data[last[ok], i]
+        if bools:
+            for j, (i, _, _) in enumerate(bools):
+                data[:, i] = bool_rows[:n, j]
+        # non-finite outputs stop the run like in our master (Booleans at t0 excepted)
+        check = [i for i, (c, s, vr, t) in enumerate(kinds) if t != "Boolean" and var(c).causality == "output"]
+        if check:
+            bad = ~np.isfinite(data[:, check])
+            if bad.any():
+                row = int(np.flatnonzero(bad.any(axis=1))[0])
+                col = cols[check[int(np.flatnonzero(bad[row])[0])]]
+                inst, _, v = col.partition(".")
+                status = "failed"
+                message = (f"instance {inst} at t = {scenario.start_time + row * h:.9g} s: output {v} is "
+                           f"{data[row, check[int(np.flatnonzero(bad[row])[0])]]!r} (non-finite)")
+                data, times, n = data[:row], times[:row], row
+        time_col = times.astype(np.float64) / 1e9  # correctly rounded, like the master's t_k
+        sel = slice(None, None, record_every)
+        columns = {"time": time_col[sel]}
+        for i, c in enumerate(cols):
+            columns[c] = data[sel, i]
+    finally:
+        shutil.rmtree(pkg, True)
+    end_time = float(columns["time"][-1]) if len(columns["time"]) else None
+    sim = (end_time - scenario.start_time) if end_time is not None else 0.0
+    info: dict[str, Any] = {
+        "status": status,
+        "message": message,
+        "complete": status == "ok",
+        "engine": "libcosim",
+        "algorithm": "jacobi",
+        "order": list(scenario.instances),
+        "started": started,
+        "scenario": _resolved(scenario),
+        "parameters": {n: dict(s.parameters) for n, s in scenario.instances.items()},
+        "seeds": seeds(scenario),
+        "fmus": fmu_checksums(scenario),
+        "versions": versions("libcosim"),
+        "start_time": float(scenario.start_time),
+        "stop_time": float(scenario.stop_time),
+        "step_size": h,
+        "end_time": end_time,
+        "ticks": steps_done,
+        "rows": len(columns["time"]),
+        "record_every": record_every,
+        "wall_time": load + wall,
+        "init_time": load,
+        "step_time": wall,
+        # simulated seconds per wall-clock second of the stepping loop (loading excluded;
+        # libcosim initializes the FMUs inside its first step, which is included)
+        "real_time_factor": (sim / wall) if wall > 0 else None,
+        "instance_time": None,
+        "warnings": [str(w) for w in getattr(scenario, "warnings", [])],
+        "notes": notes + ["libcosim does not report the time spent per instance",
+                          *(["Boolean values at t0 are not observable on libcosim (written as nan)"]
+                            if any(t == "Boolean" for *_, t in kinds) else [])],
+    }
+    summary = finish_folder(scenario, out_dir, columns, integer_columns, info, quiet)
+    return RunResult(status=status, out_dir=out_dir, message=message, summary=summary, wall_time=load + wall)

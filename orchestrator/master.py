@@ -1,0 +1,588 @@
+"""Fixed-step co-simulation master over `Slave`s (any FMI 2.0 CS FMU).
+
+Time
+    The master counts integer base ticks; the time of tick k is
+    ``t_k = (A + k B) / C`` with integers A/C = start_time and B/C = the base
+    step written as fractions (``Fraction(x).limit_denominator``). The one
+    division is correctly rounded, so t_k is the double nearest to the exact
+    start + k h and never drifts (architecture.md principle 5): 1e6 steps of
+    1e-3 s end at exactly 1000.0. Nothing is accumulated with ``+=``.
+    An instance stepping from tick j over n ticks gets
+    ``fmi2DoStep(t_j, t_{j+n} - t_j)``: the step ends exactly on the next
+    communication point (t + h == t_{j+n} in floating point), so the FMU's
+    clock never drifts from the master's; the step size equals n h to within an
+    ulp of t (libcosim passes step sizes the same way, which gives bit-level
+    parity with it in Jacobi mode).
+
+Decimation
+    An instance with decimation n steps at the ticks that are multiples of n,
+    with h_i = n h, sampling its inputs at that tick; its outputs (computed at
+    the end of its step, t_{k+n}) are published at t_{k+n}: under Jacobi a
+    consumer sees them from tick k + n on, never earlier (libcosim's rule);
+    under Gauss-Seidel, like any source placed earlier in the order, they are
+    also used by consumers placed after it stepping over [t_{k+n-1}, t_{k+n}].
+    If the stop time is not a multiple of n h, the last
+    step of that instance is shortened so that every instance ends exactly at
+    the stop time.
+
+Jacobi (``algorithm="jacobi"``)
+    Every due instance sets its inputs from the outputs published at the
+    current communication point t_k, then all step, then all publish their
+    outputs at t_{k+1}. Every connection therefore carries the previous point's
+    value (one step of delay per connection, also through a direct-feedthrough
+    FMU, whose output after the step is computed from the input held over the
+    step). This is libcosim's fixed-step algorithm; algebraic loops are
+    allowed (the delay breaks them). The stepping order is irrelevant.
+
+Gauss-Seidel (``algorithm="gauss-seidel"``, default)
+    Instances step one after the other in `order`; each sets its inputs from
+    the latest published outputs, so an instance placed after its source uses
+    the source's value at t_{k+1} (no delay), one placed before it uses t_k.
+
+    The order: a connection src -> dst is *hard* when the dst input feeds
+    through (FMI ModelStructure ``dependencies``; absent = all inputs) to an
+    output of dst that is itself connected; src must then step before dst
+    within the tick, or dst would publish an output computed from a stale
+    input. All other connections are *soft*. The order is Kahn's algorithm over
+    all connections, ties broken by scenario (file) order; when every remaining
+    instance waits on another (a cycle of soft connections), the cycle is
+    broken at the first instance, in scenario order, whose hard predecessors
+    are all placed: its soft inputs from the cycle then carry t_k values.
+    A cycle of hard connections is an algebraic loop: Gauss-Seidel refuses it
+    (`AlgebraicLoopError`, naming the variables); use Jacobi or fix the FMU's
+    ModelStructure. For the CFMMR wiring (no feedthrough anywhere) this gives
+    K, D1, D2, plant, S1, S2: the controllers use the estimates at t_k, the
+    plant applies the torques just computed over [t_k, t_k+1] (zero-order
+    hold) and the estimators read the sensors at t_{k+1}.
+
+Initialization (FMI 2.0 sec. 4.2.4)
+    instantiate (parameters set) -> setup -> enter initialization -> read
+    every output (the values implied by the start values) -> up to N sweeps
+    (N = number of instances) of "set inputs from the published values, read
+    the outputs" in `order`, stopping when nothing changes -> exit
+    initialization -> read all outputs (the values at t_0). Without algebraic
+    loops this reaches the consistent initial values (N sweeps cover the
+    longest chain); inside a loop (Jacobi only) it is N fixed-point sweeps,
+    like libcosim's initialization.
+
+Failures
+    fmi2Discard/Error/Fatal from any call raises `SlaveError` (instance,
+    time, call). After every tick the published outputs are checked for NaN/Inf
+    with one dot product; a non-finite value raises `SlaveError` naming the
+    instance, the variable and the time. Either way the master stops at the last
+    complete communication point and the recorder keeps everything before it.
+
+Per-tick overhead is kept small: every exchange is bound once to
+preallocated numpy buffers (`Slave.bind`: raw ctypes ``fmi2Get/SetReal`` for
+FMUs), the tick's operations are precomputed per residue of the decimation
+pattern, and the loop does no name lookups or allocations.
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import TYPE_CHECKING, Callable, Mapping, Sequence
+
+import numpy as np
+
+from .slave import FmuSlave, Slave, SlaveError
+
+if TYPE_CHECKING:
+    from .config import Scenario
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+#: the tick operations are precomputed for one period of the decimation pattern
+MAX_PATTERN = 100_000
+
+
+class MasterError(ValueError):
+    """The system cannot be co-simulated as given (unknown variable, bad step, ...)."""
+
+
+class AlgebraicLoopError(MasterError):
+    """A cycle of direct-feedthrough connections under Gauss-Seidel."""
+
+    def __init__(self, cycle: list[str]):
+        self.cycle = cycle
+        super().__init__(
+            "algebraic loop (direct feedthrough, no delay): " + " -> ".join(cycle)
+            + "; Gauss-Seidel cannot order it (use algorithm = \"jacobi\", or declare "
+            "dependencies=\"\" in the FMU's ModelStructure if the output does not depend "
+            "on the input within a step)")
+
+
+def step_fraction(step_size: float) -> Fraction:
+    """The base step as an exact fraction p/q (q <= 1e12) equal to `step_size`."""
+    if not (isinstance(step_size, (int, float)) and math.isfinite(step_size) and step_size > 0):
+        raise MasterError(f"step_size must be a finite number > 0, got {step_size!r}")
+    frac = Fraction(step_size).limit_denominator(10**12)
+    if float(frac) != float(step_size):
+        frac = Fraction(step_size)  # not a "round" number: use its exact binary value
+    return frac
+
+
+def tick_count(start_time: float, stop_time: float, step: Fraction) -> int:
+    """Number of base ticks from start to stop; stop - start must be a multiple of h."""
+    span = Fraction(stop_time) - Fraction(start_time)
+    if span <= 0:
+        raise MasterError(f"stop_time ({stop_time}) must be greater than start_time ({start_time})")
+    n = round(span / step)
+    if abs(float(span - n * step)) > 1e-9 * float(step):
+        raise MasterError(f"stop_time - start_time = {float(span)!r} is not a multiple of step_size = "
+                          f"{float(step)!r} ({float(span / step)!r} steps)")
+    return int(n)
+
+
+@dataclass
+class _Inst:
+    name: str
+    slave: Slave
+    decimation: int
+    inputs: list[str]          # connected inputs, in connection order
+    in_src: np.ndarray         # bus index of each input's source
+    in_buf: np.ndarray
+    pub: list[str]             # published variables: connected outputs first, then recorded extras
+    n_out: int                 # how many of `pub` are outputs checked for NaN/Inf
+    bus_lo: int                # pub occupies bus[bus_lo: bus_lo + len(pub)]
+    push: Callable[[], None] = None  # type: ignore[assignment]
+    pull: Callable[[], None] = None  # type: ignore[assignment]
+    pull_extra: Callable[[], None] | None = None
+    seconds: float = 0.0
+    steps: int = 0
+
+
+class Master:
+    """Fixed-step master; see the module docstring for the semantics.
+
+    ``slaves`` replaces instances by name (e.g. the HIL gateway for "plant");
+    the others are `FmuSlave`s of the scenario's FMUs. ``record`` lists extra
+    "inst.var" (any causality) to publish for recording; connected outputs are
+    always published.
+    """
+
+    def __init__(self, scenario: "Scenario", slaves: Mapping[str, Slave] | None = None,
+                 algorithm: str | None = None, record: Sequence[str] = ()):
+        self.scenario = scenario
+        self.algorithm = algorithm or getattr(scenario, "algorithm", None) or "gauss-seidel"
+        if self.algorithm not in ALGORITHMS:
+            raise MasterError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {self.algorithm!r}")
+        self.start_time = float(scenario.start_time)
+        self.step_size = float(scenario.step_size)
+        self._h = step_fraction(self.step_size)
+        # t_k = (A + k B) / C exactly (integers; one correctly rounded division)
+        start = Fraction(self.start_time).limit_denominator(10**12)
+        if float(start) != self.start_time:
+            start = Fraction(self.start_time)
+        den = start.denominator * self._h.denominator // math.gcd(start.denominator, self._h.denominator)
+        self._A = start.numerator * (den // start.denominator)
+        self._B = self._h.numerator * (den // self._h.denominator)
+        self._C = den
+        self.n_ticks = tick_count(self.start_time, scenario.stop_time, self._h)
+        self.stop_time = float(scenario.stop_time)
+        self.tick = 0
+        self._initialized = False
+        self._terminated = False
+        given = dict(slaves or {})
+        unknown = sorted(set(given) - set(scenario.instances))
+        if unknown:
+            raise MasterError(f"slaves given for unknown instance(s): {', '.join(unknown)}")
+        self.slaves: dict[str, Slave] = {}
+        for name, spec in scenario.instances.items():
+            dec = spec.decimation
+            if isinstance(dec, bool) or not isinstance(dec, int) or dec < 1:
+                raise MasterError(f"instance {name}: decimation must be an integer >= 1, got {dec!r}")
+            self.slaves[name] = given[name] if name in given else FmuSlave(name, spec.fmu, spec.parameters)
+        self._check_connections()
+        self.order = self._compute_order()
+        self._layout(list(record))
+
+    # -- structure ----------------------------------------------------------------------
+    def _check_connections(self) -> None:
+        problems = []
+        fed: dict[tuple[str, str], str] = {}
+        for c in self.scenario.connections:
+            for inst, var, role in ((c.src, c.src_var, "output"), (c.dst, c.dst_var, "input")):
+                s = self.slaves.get(inst)
+                if s is None:
+                    problems.append(f"connection {c.src}.{c.src_var} -> {c.dst}.{c.dst_var}: no instance {inst!r}")
+                    continue
+                v = s.variables.get(var)
+                if v is None:
+                    problems.append(f"connection {c.src}.{c.src_var} -> {c.dst}.{c.dst_var}: "
+                                    f"{inst} has no variable {var!r}")
+                elif v.causality != role:
+                    problems.append(f"connection {c.src}.{c.src_var} -> {c.dst}.{c.dst_var}: "
+                                    f"{inst}.{var} is a{'n' if v.causality[0] in 'aeiou' else ''} "
+                                    f"{v.causality}, not an {role}")
+            key = (c.dst, c.dst_var)
+            if key in fed:
+                problems.append(f"input {c.dst}.{c.dst_var} is fed twice (from {fed[key]} and {c.src}.{c.src_var})")
+            fed[key] = f"{c.src}.{c.src_var}"
+        if problems:
+            raise MasterError("; ".join(problems))
+
+    def _compute_order(self) -> list[str]:
+        names = list(self.scenario.instances)
+        connected_out: dict[str, set[str]] = {n: set() for n in names}
+        for c in self.scenario.connections:
+            connected_out[c.src].add(c.src_var)
+        preds: dict[str, set[str]] = {n: set() for n in names}
+        hard: dict[str, dict[str, tuple[str, str, str]]] = {n: {} for n in names}
+        for c in self.scenario.connections:
+            dst = self.slaves[c.dst]
+            through = [o for o in sorted(connected_out[c.dst]) if c.dst_var in dst.depends(o)]
+            if through:
+                # remember why, for the loop message
+                hard[c.dst].setdefault(c.src, (c.src_var, c.dst_var, through[0]))
+            if c.src != c.dst:
+                preds[c.dst].add(c.src)
+        if self.algorithm == "jacobi":
+            return names  # every connection is delayed: any order, loops included
+        for n in names:
+            if n in hard[n]:
+                sv, dv, o = hard[n][n]
+                raise AlgebraicLoopError([f"{n}.{sv}", f"{n}.{dv}", f"{n}.{o}"])
+        placed: list[str] = []
+        done: set[str] = set()
+        remaining = list(names)
+        while remaining:
+            pick = next((n for n in remaining if preds[n] <= done), None)
+            if pick is None:
+                pick = next((n for n in remaining if set(hard[n]) <= done), None)
+            if pick is None:
+                raise AlgebraicLoopError(self._hard_cycle(remaining, hard))
+            placed.append(pick)
+            done.add(pick)
+            remaining.remove(pick)
+        return placed
+
+    @staticmethod
+    def _hard_cycle(remaining: list[str], hard: dict[str, dict[str, tuple[str, str, str]]]) -> list[str]:
+        # follow hard predecessors until an instance repeats
+        seen: list[str] = []
+        node = remaining[0]
+        while node not in seen:
+            seen.append(node)
+            node = next(p for p in hard[node] if p in remaining)
+        cycle_nodes = seen[seen.index(node):]
+        cycle_nodes.reverse()  # now in data-flow direction: src before dst
+        cycle_nodes.append(cycle_nodes[0])
+        out: list[str] = []
+        for a, b in zip(cycle_nodes, cycle_nodes[1:]):
+            sv, dv, o = hard[b][a]
+            if not out or out[-1] != f"{a}.{sv}":
+                out.append(f"{a}.{sv}")
+            out += [f"{b}.{dv}", f"{b}.{o}"]
+        return out
+
+    def _layout(self, record: list[str]) -> None:
+        names = list(self.scenario.instances)
+        pub_out: dict[str, list[str]] = {n: [] for n in names}
+        for c in self.scenario.connections:
+            if c.src_var not in pub_out[c.src]:
+                pub_out[c.src].append(c.src_var)
+        extras: dict[str, list[str]] = {n: [] for n in names}
+        for full in record:
+            inst, _, var = full.partition(".")
+            s = self.slaves.get(inst)
+            if s is None or var not in s.variables:
+                raise MasterError(f"cannot record {full!r}: " + (f"no instance {inst!r}" if s is None
+                                                                 else f"{inst} has no variable {var!r}"))
+            if s.variables[var].causality == "output":
+                if var not in pub_out[inst]:
+                    pub_out[inst].append(var)
+            elif var not in extras[inst]:
+                extras[inst].append(var)
+        # outputs of every instance first (checked for NaN/Inf), extras after
+        lo = 0
+        out_lo: dict[str, int] = {}
+        for n in names:
+            out_lo[n] = lo
+            lo += len(pub_out[n])
+        self._n_checked = lo
+        extra_lo: dict[str, int] = {}
+        for n in names:
+            extra_lo[n] = lo
+            lo += len(extras[n])
+        self.bus = np.zeros(max(lo, 1))
+        self._zeros = np.zeros(self._n_checked)
+        self._checked = self.bus[: self._n_checked]
+        self.index: dict[str, int] = {}
+        for n in names:
+            for i, v in enumerate(pub_out[n]):
+                self.index[f"{n}.{v}"] = out_lo[n] + i
+            for i, v in enumerate(extras[n]):
+                self.index[f"{n}.{v}"] = extra_lo[n] + i
+        ins: dict[str, list[tuple[str, int]]] = {n: [] for n in names}
+        for c in self.scenario.connections:
+            ins[c.dst].append((c.dst_var, self.index[f"{c.src}.{c.src_var}"]))
+        self._insts: dict[str, _Inst] = {}
+        for n in names:
+            self._insts[n] = _Inst(
+                name=n, slave=self.slaves[n], decimation=self.scenario.instances[n].decimation,
+                inputs=[v for v, _ in ins[n]], in_src=np.array([i for _, i in ins[n]], dtype=np.intp),
+                in_buf=np.zeros(len(ins[n])), pub=pub_out[n] + extras[n], n_out=len(pub_out[n]),
+                bus_lo=out_lo[n])
+        self._extras = extras
+        self._extra_lo = extra_lo
+        self.published = list(self.index)
+
+    def has_variable(self, full: str) -> bool:
+        """Whether "inst.var" exists in this system."""
+        inst, _, var = full.partition(".")
+        s = self.slaves.get(inst)
+        return s is not None and var in s.variables
+
+    def set_recording(self, record: Sequence[str]) -> None:
+        """Publish these "inst.var" too (before `initialize`), so they can be recorded."""
+        if self._initialized:
+            raise MasterError("set_recording() after initialize()")
+        self._layout(list(record))
+
+    # -- lifecycle ------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Time of the current communication point: start + tick * h (never accumulated)."""
+        return self.time_of(self.tick)
+
+    def time_of(self, tick: int) -> float:
+        """t_k: the double nearest to start + k h (integer arithmetic, one rounding)."""
+        return (self._A + tick * self._B) / self._C
+
+    def _guard(self, inst: _Inst, fn: Callable[[], None], what: str, t: float | None) -> None:
+        try:
+            fn()
+        except SlaveError:
+            raise
+        except Exception as e:  # a non-FMU slave (gateway, test double) failing
+            raise SlaveError(inst.name, t, f"{what}: {type(e).__name__}: {e}") from e
+
+    def initialize(self) -> None:
+        """Instantiate, set parameters, initialize and propagate the initial values."""
+        t0 = self.start_time
+        insts = [self._insts[n] for n in self.order]
+        for it in insts:
+            s = it.slave
+            self._guard(it, s.instantiate, "instantiate", t0)
+            self._guard(it, lambda: s.setup(t0, self.stop_time), "setup", t0)
+        for it in insts:
+            n_out = it.n_out
+            out_view = self.bus[it.bus_lo: it.bus_lo + n_out]
+            it.push, it.pull = it.slave.bind(it.inputs, it.in_buf, it.pub[:n_out], out_view)
+            ex = self._extras[it.name]
+            if ex:
+                lo = self._extra_lo[it.name]
+                _, it.pull_extra = it.slave.bind([], np.zeros(0), ex, self.bus[lo: lo + len(ex)])
+        for it in insts:
+            self._guard(it, it.slave.enter_initialization, "enter initialization", t0)
+        # the outputs implied by the start values first, so that no input is ever set
+        # from a not-yet-read (zero) slot; then propagate along the connections
+        for it in insts:
+            self._guard(it, it.pull, "get outputs (initialization)", t0)
+        for _ in range(max(1, len(insts))):
+            before = self.bus.copy()
+            for it in insts:
+                self._exchange_in(it)
+                self._guard(it, it.pull, "get outputs (initialization)", t0)
+            if np.array_equal(before, self.bus, equal_nan=True):
+                break
+        for it in insts:
+            self._guard(it, it.slave.exit_initialization, "exit initialization", t0)
+        for it in insts:
+            self._guard(it, it.pull, "get outputs", t0)
+            if it.pull_extra:
+                self._guard(it, it.pull_extra, "get recorded variables", t0)
+        self._check_finite(t0)
+        self._build_schedule()
+        self._initialized = True
+
+    def _exchange_in(self, it: _Inst) -> None:
+        if len(it.inputs):
+            np.take(self.bus, it.in_src, out=it.in_buf)
+            self._guard(it, it.push, "set inputs", self.time)
+
+    # -- the tick ---------------------------------------------------------------------------
+    def _step_op(self, it: _Inst, ticks: int) -> Callable[[int], None]:
+        """Step `it` over `ticks` base ticks from tick j: doStep(t_j, t_{j+ticks} - t_j)."""
+        bus, src, buf, push = self.bus, it.in_src, it.in_buf, it.push
+        step = it.slave.step_function() if isinstance(it.slave, FmuSlave) else it.slave.do_step
+        take, pc = np.take, _time.perf_counter
+        has_in = len(it.inputs) > 0
+        generic = not isinstance(it.slave, FmuSlave)
+        A, B, C = self._A, self._B, self._C
+
+        def op(j: int) -> None:
+            t0 = pc()
+            if has_in:
+                take(bus, src, out=buf)
+                push()
+            t = (A + j * B) / C
+            # the step ends exactly on the next communication point: t + h == t_{j+ticks}
+            step(t, (A + (j + ticks) * B) / C - t)
+            it.seconds += pc() - t0
+            it.steps += 1
+
+        if not generic:
+            return op
+
+        def guarded(j: int) -> None:
+            try:
+                op(j)
+            except SlaveError:
+                raise
+            except Exception as e:
+                t = (A + j * B) / C
+                raise SlaveError(it.name, t, f"do_step(t={t:.9g}, h={ticks * self.step_size:.9g}): "
+                                 f"{type(e).__name__}: {e}") from e
+        return guarded
+
+    def _pull_op(self, it: _Inst) -> Callable[[int], None]:
+        """Publish `it`'s outputs at the end of tick j (time t_{j+1})."""
+        pull, extra, pc = it.pull, it.pull_extra, _time.perf_counter
+        generic = not isinstance(it.slave, FmuSlave)
+
+        def op(j: int) -> None:
+            t0 = pc()
+            pull()
+            if extra is not None:
+                extra()
+            it.seconds += pc() - t0
+
+        if not generic:
+            return op
+
+        def guarded(j: int) -> None:
+            try:
+                op(j)
+            except SlaveError:
+                raise
+            except Exception as e:
+                raise SlaveError(it.name, self.time_of(j + 1), f"get outputs: {type(e).__name__}: {e}") from e
+        return guarded
+
+    def _ops_for(self, j: int, end: int | None) -> list[Callable[[int], None]]:
+        """Operations of tick j, in execution order, each called with j."""
+        steps, pulls = [], []
+        for n in self.order:
+            it = self._insts[n]
+            d = it.decimation
+            s = p = None
+            if j % d == 0:
+                ticks = d if end is None else min(d, end - j)
+                s = self._step_op(it, ticks) if ticks != d else self._std_step[n]
+                last = j + ticks - 1
+            else:
+                last = j - j % d + (d if end is None else min(d, end - (j - j % d))) - 1
+            if j == last:
+                p = self._std_pull[n]
+            if self.algorithm == "gauss-seidel":
+                steps += [x for x in (s, p) if x]
+            else:
+                if s:
+                    steps.append(s)
+                if p:
+                    pulls.append(p)
+        return steps + pulls
+
+    def _build_schedule(self) -> None:
+        self._std_step = {n: self._step_op(it, it.decimation) for n, it in self._insts.items()}
+        self._std_pull = {n: self._pull_op(it) for n, it in self._insts.items()}
+        period = 1
+        for it in self._insts.values():
+            period = period * it.decimation // math.gcd(period, it.decimation)
+        if period > MAX_PATTERN:
+            raise MasterError(f"the decimations' least common multiple ({period}) exceeds {MAX_PATTERN} ticks")
+        self._period = period
+        self._pattern = [self._ops_for(j, None) for j in range(period)]
+        # ticks from here on may need a shortened last step to end exactly at the stop time
+        self._regular_end = min(self.n_ticks - self.n_ticks % it.decimation for it in self._insts.values())
+
+    def _ops(self, j: int) -> list[Callable[[int], None]]:
+        if self._regular_end <= j < self.n_ticks:
+            return self._ops_for(j, self.n_ticks)
+        return self._pattern[j % self._period]
+
+    def step(self) -> None:
+        """One base tick: every instance due at this tick steps (GS order or Jacobi)."""
+        if not self._initialized:
+            raise MasterError("Master.step() before initialize()")
+        j = self.tick
+        for op in self._ops(j):
+            op(j)
+        self.tick = j + 1
+        if not math.isfinite(self._checked.dot(self._zeros)):
+            self._check_finite(self.time_of(j + 1))
+
+    def run(self, until_tick: int | None = None, on_tick: Callable[[int], None] | None = None,
+            poll: Callable[[int], None] | None = None, poll_every: int = 256) -> None:
+        """Step up to `until_tick` (default: the stop time).
+
+        on_tick(tick) is called after every tick (recording); poll(tick) every
+        `poll_every` ticks (progress, wall-clock checks). The hot loop of a run.
+        """
+        if not self._initialized:
+            raise MasterError("Master.run() before initialize()")
+        end = self.n_ticks if until_tick is None else until_tick
+        checked, zeros, isfinite = self._checked, self._zeros, math.isfinite
+        pattern, period, regular_end, n_ticks = self._pattern, self._period, self._regular_end, self.n_ticks
+        j = self.tick
+        while j < end:
+            ops = pattern[j % period] if j < regular_end or j >= n_ticks else self._ops_for(j, n_ticks)
+            for op in ops:
+                op(j)
+            j += 1
+            self.tick = j
+            if not isfinite(checked.dot(zeros)):
+                self._check_finite(self.time_of(j))
+            if on_tick is not None:
+                on_tick(j)
+            if poll is not None and j % poll_every == 0:
+                poll(j)
+
+    def _check_finite(self, t: float) -> None:
+        if math.isfinite(self._checked.dot(self._zeros)):
+            return
+        for n in self.order:  # first in stepping order = where it appeared
+            it = self._insts[n]
+            vals = self.bus[it.bus_lo: it.bus_lo + it.n_out]
+            bad = np.flatnonzero(~np.isfinite(vals))
+            if bad.size:
+                var = it.pub[int(bad[0])]
+                raise SlaveError(n, t, f"output {var} is {float(vals[bad[0]])!r} (non-finite)")
+
+    # -- values ----------------------------------------------------------------------------
+    def values(self, names: Sequence[str]) -> list[float]:
+        """Published values of "inst.var" at the current communication point."""
+        try:
+            return [float(self.bus[self.index[n]]) for n in names]
+        except KeyError as e:
+            raise MasterError(f"{e.args[0]!r} is not published (connected outputs and recorded "
+                              "variables are)") from None
+
+    def instance_seconds(self) -> dict[str, float]:
+        """Wall time spent in each instance (set inputs, doStep, get outputs)."""
+        return {n: it.seconds for n, it in self._insts.items()}
+
+    def instance_steps(self) -> dict[str, int]:
+        return {n: it.steps for n, it in self._insts.items()}
+
+    def terminate(self) -> None:
+        """fmi2Terminate (if initialized) and free every instance; safe to call twice."""
+        if self._terminated:
+            return
+        self._terminated = True
+        errors = []
+        for n in self.order:
+            s = self.slaves[n]
+            if self._initialized:
+                try:
+                    s.terminate()
+                except Exception as e:  # keep freeing the others
+                    errors.append(f"{n}: {e}")
+            try:
+                s.free()
+            except Exception as e:
+                errors.append(f"{n}: {e}")
+        self.termination_errors = errors

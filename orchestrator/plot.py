@@ -1,0 +1,307 @@
+"""Plots of a CFMMR run folder (matplotlib, Agg backend) into RUN/plots/.
+
+- ``path.png``: the path of R and of the four wheels, the reference path of K
+  and the goal, with the robot drawn at chosen times like the reference
+  paper's Fig. 6: each axle as a rectangle of length 2 d across its heading
+  with its two wheels (2 r_w long), the compliant frame as the cubic Hermite
+  curve from C2 to C1 tangent to both axle headings (the pure-bending
+  elastica of eq. 11 is close to a circular arc; the Hermite curve with end
+  tangents = chord length matches it to plotting accuracy).
+- ``errors.png``: the error components of eq. (2) over time, E_k = |p_r - p_d|,
+  E_d = |p_sR - p_r|, E_s = |p_R - p_sR| and E = |p_R - p_d|
+  (algorithms.md 8; computed by orchestrator.metrics.final_errors per sample
+  when that module is present).
+- ``torques.png``: the four wheel torques from D1/D2.
+- ``bend.png``: the frame bend: K's reference psi (eq. 11) and the plant's
+  (phi_1 - phi_2) / 2 (psi_1 = -psi_2 = psi under pure bending).
+
+Each panel needs some recorded signals (names from metrics.DEFAULT_SIGNALS,
+else the interface contract's); a panel whose signals are missing is skipped
+with a message, never an exception.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+DEFAULT_TIMES = (4.0, 12.0, 60.0)
+
+#: role -> column; the metrics module's mapping is used when available
+_FALLBACK_SIGNALS = {
+    "x_d": "K.x_d", "y_d": "K.y_d", "phi_d": "K.phi_d",
+    "x_r": "K.x_r", "y_r": "K.y_r", "phi_r": "K.phi_r",
+    "x_s1": "S1.x_s", "y_s1": "S1.y_s", "phi_s1": "S1.phi_s",
+    "x_s2": "S2.x_s", "y_s2": "S2.y_s", "phi_s2": "S2.phi_s",
+    "x_1": "plant.axle1.x", "y_1": "plant.axle1.y", "phi_1": "plant.axle1.phi",
+    "x_2": "plant.axle2.x", "y_2": "plant.axle2.y", "phi_2": "plant.axle2.phi",
+}
+_EXTRA = {"x_R": "plant.x_R", "y_R": "plant.y_R", "psi": "K.psi",
+          "tau": ["D1.tau_left", "D1.tau_right", "D2.tau_left", "D2.tau_right"]}
+
+
+def signals(overrides: Mapping[str, str] | None = None) -> dict[str, str]:
+    try:
+        from .metrics import DEFAULT_SIGNALS
+
+        sig = dict(DEFAULT_SIGNALS)
+    except ImportError:
+        sig = dict(_FALLBACK_SIGNALS)
+    sig.update(overrides or {})
+    return sig
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return np.arctan2(np.sin(a), np.cos(a))
+
+
+def _geometry(run_info: dict) -> tuple[float, float]:
+    """(wheel radius, half axle length): the plant's parameters if set, else the shared set."""
+    from components.parameters import DEFAULT
+
+    params = (run_info.get("parameters") or {}).get("plant", {}) if run_info else {}
+    r = float(params.get("wheel_radius", DEFAULT.geometry.wheel_radius))
+    d = float(params.get("half_axle_length", DEFAULT.geometry.half_axle_length))
+    return r, d
+
+
+def error_components(cols: Mapping[str, np.ndarray], sig: Mapping[str, str],
+                     q_d_default: Sequence[float] = (0.0, 0.0, 0.0)) -> dict[str, np.ndarray]:
+    """E, E_k, E_d, E_s per sample (algorithms.md 8); raises KeyError naming a missing column."""
+    need = ["x_r", "y_r", "x_s1", "y_s1", "phi_s1", "x_s2", "y_s2", "phi_s2", "x_1", "y_1", "phi_1",
+            "x_2", "y_2", "phi_2", "phi_r"]
+    for role in need:
+        if sig[role] not in cols:
+            raise KeyError(sig[role])
+    n = len(cols["time"])
+    qd = [np.asarray(cols[sig[r]]) if sig.get(r) in cols else np.full(n, v)
+          for r, v in zip(("x_d", "y_d", "phi_d"), q_d_default)]
+    try:
+        from .metrics import final_errors
+    except ImportError:
+        final_errors = None
+    keys = ("E", "E_k", "E_d", "E_s")
+    out = {k: np.empty(n) for k in keys}
+    if final_errors is not None:
+        g = {r: np.asarray(cols[sig[r]]) for r in need}
+        for i in range(n):
+            e = final_errors((qd[0][i], qd[1][i], qd[2][i]), (g["x_r"][i], g["y_r"][i], g["phi_r"][i]),
+                             (g["x_s1"][i], g["y_s1"][i], g["phi_s1"][i]),
+                             (g["x_s2"][i], g["y_s2"][i], g["phi_s2"][i]),
+                             (g["x_1"][i], g["y_1"][i], g["phi_1"][i]), (g["x_2"][i], g["y_2"][i], g["phi_2"][i]))
+            for k in keys:
+                out[k][i] = e[k]
+        return out
+    c = {r: np.asarray(cols[sig[r]]) for r in need}
+    psr = ((c["x_s1"] + c["x_s2"]) / 2, (c["y_s1"] + c["y_s2"]) / 2)
+    pr = ((c["x_1"] + c["x_2"]) / 2, (c["y_1"] + c["y_2"]) / 2)
+    out["E"] = np.hypot(pr[0] - qd[0], pr[1] - qd[1])
+    out["E_k"] = np.hypot(c["x_r"] - qd[0], c["y_r"] - qd[1])
+    out["E_d"] = np.hypot(psr[0] - c["x_r"], psr[1] - c["y_r"])
+    out["E_s"] = np.hypot(pr[0] - psr[0], pr[1] - psr[1])
+    return out
+
+
+def _rect(ax, cx, cy, heading, length, width, **kw):
+    """A rectangle centred at (cx, cy), `length` along `heading`."""
+    from matplotlib.patches import Polygon
+
+    t = np.array([math.cos(heading), math.sin(heading)])
+    n = np.array([-t[1], t[0]])
+    c = np.array([cx, cy])
+    pts = [c + s1 * length / 2 * t + s2 * width / 2 * n for s1, s2 in ((1, 1), (-1, 1), (-1, -1), (1, -1))]
+    ax.add_patch(Polygon(pts, closed=True, **kw))
+
+
+def draw_robot(ax, q1: Sequence[float], q2: Sequence[float], wheel_radius: float, half_axle: float,
+               color: str = "k", label: str | None = None) -> None:
+    """Two axles with wheels and the frame between their midpoints (Fig. 6 style)."""
+    for x, y, phi in (q1, q2):
+        # the axle: a bar of length 2 d across the heading
+        _rect(ax, x, y, phi + math.pi / 2, 2 * half_axle, 0.25 * wheel_radius, fill=False, ec=color, lw=1.0)
+        for side in (1.0, -1.0):
+            wx, wy = x - side * half_axle * math.sin(phi), y + side * half_axle * math.cos(phi)
+            _rect(ax, wx, wy, phi, 2 * wheel_radius, 0.4 * wheel_radius, fc=color, ec=color, alpha=0.6)
+    (x1, y1, f1), (x2, y2, f2) = q1, q2
+    chord = math.hypot(x1 - x2, y1 - y2)
+    s = np.linspace(0.0, 1.0, 30)
+    h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+    fx = h00 * x2 + h10 * chord * math.cos(f2) + h01 * x1 + h11 * chord * math.cos(f1)
+    fy = h00 * y2 + h10 * chord * math.sin(f2) + h01 * y1 + h11 * chord * math.sin(f1)
+    ax.plot(fx, fy, color=color, lw=2.0, label=label)
+
+
+def _plot_path(cols: Mapping[str, np.ndarray], sig: Mapping[str, str], r_w: float, d: float,
+               q_d: Sequence[float], times: Sequence[float], out_path: Path) -> tuple[bool, list[str]]:
+    """The path panel (Fig. 6 style) into out_path; (written?, messages)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    skipped: list[str] = []
+    t = cols["time"]
+    axle = [sig[r] for r in ("x_1", "y_1", "phi_1", "x_2", "y_2", "phi_2")]
+    miss = [n for n in axle if n not in cols]
+    if miss:
+        return False, [f"{out_path.name} skipped: missing {', '.join(miss)}"]
+    x1, y1, f1, x2, y2, f2 = (cols[n] for n in axle)
+    fig, ax = plt.subplots(figsize=(7, 6))
+    xr = cols.get(_EXTRA["x_R"], (x1 + x2) / 2)
+    yr = cols.get(_EXTRA["y_R"], (y1 + y2) / 2)
+    ax.plot(xr, yr, "b-", lw=1.5, label="R (plant)")
+    if sig["x_r"] in cols and sig["y_r"] in cols:
+        ax.plot(cols[sig["x_r"]], cols[sig["y_r"]], "g--", lw=1.0, label="R reference (K)")
+    for side, style in ((1.0, ":"), (-1.0, "-.")):
+        for x, y, f, c in ((x1, y1, f1, "tab:red"), (x2, y2, f2, "tab:orange")):
+            ax.plot(x - side * d * np.sin(f), y + side * d * np.cos(f), style, color=c, lw=0.7)
+    ax.plot([], [], ":", color="tab:red", label="wheels, axle 1")
+    ax.plot([], [], ":", color="tab:orange", label="wheels, axle 2")
+    ax.plot(q_d[0], q_d[1], "k*", ms=12, label="goal D")
+    shown = []
+    for when in times:
+        if when < t[0] - 1e-9 or when > t[-1] + 1e-9:
+            skipped.append(f"{out_path.name}: no outline at t = {when:g} s (run covers {t[0]:g}..{t[-1]:g} s)")
+            continue
+        k = int(np.argmin(np.abs(t - when)))
+        draw_robot(ax, (x1[k], y1[k], f1[k]), (x2[k], y2[k], f2[k]), r_w, d, color="k")
+        ax.annotate(f"t = {t[k]:g} s", ((x1[k] + x2[k]) / 2, (y1[k] + y2[k]) / 2), xytext=(8, 8),
+                    textcoords="offset points", fontsize=8)
+        shown.append(t[k])
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("X [m]")
+    ax.set_ylabel("Y [m]")
+    ax.set_title("Path of R and of the wheels" + (f"; robot at t = {', '.join(f'{s:g}' for s in shown)} s"
+                                                  if shown else ""))
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=120)
+    plt.close(fig)
+    return True, skipped
+
+
+def _load_run(run_dir: Path):
+    from .recorder import read_csv
+
+    csv_path = run_dir / "timeseries.csv"
+    if not csv_path.is_file():
+        raise FileNotFoundError(f"{run_dir}: no timeseries.csv (is it a run folder?)")
+    cols = read_csv(csv_path)
+    info = json.loads((run_dir / "run.json").read_text()) if (run_dir / "run.json").is_file() else {}
+    return cols, info
+
+
+def fig6_panels(run_dir: Path | str, out_path: Path | str, times: Sequence[float] = DEFAULT_TIMES,
+                signal_map: Mapping[str, str] | None = None) -> Path | None:
+    """The paper's Fig. 6 panel (path with the robot at `times`) of one run into `out_path`;
+    None (with nothing written) if the run lacks the axle poses."""
+    run_dir, out_path = Path(run_dir), Path(out_path)
+    cols, info = _load_run(run_dir)
+    if cols["time"].size == 0:
+        return None
+    sig = signals(signal_map or ((info.get("scenario") or {}).get("metrics") or {}).get("signals"))
+    r_w, d = _geometry(info)
+    kparams = (info.get("parameters") or {}).get("K", {})
+    q_d = tuple(float(kparams.get(k, 0.0)) for k in ("x_d", "y_d", "phi_d"))
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    ok, _ = _plot_path(cols, sig, r_w, d, q_d, times, out_path)
+    return out_path if ok else None
+
+
+def plot_run(run_dir: Path | str, times: Sequence[float] = DEFAULT_TIMES,
+             signal_map: Mapping[str, str] | None = None) -> tuple[list[Path], list[str]]:
+    """Write the PNGs of `run_dir` into run_dir/plots; return (written files, skip messages)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run_dir = Path(run_dir)
+    cols, info = _load_run(run_dir)
+    sig = signals(signal_map or ((info.get("scenario") or {}).get("metrics") or {}).get("signals"))
+    out_dir = run_dir / "plots"
+    out_dir.mkdir(exist_ok=True)
+    written: list[Path] = []
+    skipped: list[str] = []
+    t = cols["time"]
+    if t.size == 0:
+        return [], ["no samples recorded: nothing to plot"]
+    r_w, d = _geometry(info)
+    kparams = (info.get("parameters") or {}).get("K", {})
+    q_d_default = tuple(float(kparams.get(k, 0.0)) for k in ("x_d", "y_d", "phi_d"))
+
+    def missing(names: Sequence[str]) -> list[str]:
+        return [n for n in names if n not in cols]
+
+    # -- path -----------------------------------------------------------------------------
+    ok, msgs = _plot_path(cols, sig, r_w, d, q_d_default, times, out_dir / "path.png")
+    skipped += msgs
+    if ok:
+        written.append(out_dir / "path.png")
+
+    # -- error components -------------------------------------------------------------------
+    try:
+        e = error_components(cols, sig, q_d_default)
+    except KeyError as exc:
+        skipped.append(f"errors.png skipped: missing {exc.args[0]}")
+    else:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for k, style in (("E", "k-"), ("E_k", "g--"), ("E_d", "b-."), ("E_s", "r:")):
+            ax.plot(t, e[k] * 100, style, label=k)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("error [cm]")
+        ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_title("Error components (eq. 2): E_k kinematic, E_d dynamic, E_s sensing")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        written.append(out_dir / "errors.png")
+        fig.savefig(written[-1], dpi=120)
+        plt.close(fig)
+
+    # -- torques ------------------------------------------------------------------------------
+    taus = [n for n in _EXTRA["tau"] if n in cols]
+    if not taus:
+        skipped.append(f"torques.png skipped: missing {', '.join(_EXTRA['tau'])}")
+    else:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for n in taus:
+            ax.plot(t, cols[n], lw=0.8, label=n)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("wheel torque [N m]")
+        ax.set_title("Wheel torques")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        written.append(out_dir / "torques.png")
+        fig.savefig(written[-1], dpi=120)
+        plt.close(fig)
+        if len(taus) < 4:
+            skipped.append(f"torques.png: missing {', '.join(n for n in _EXTRA['tau'] if n not in cols)}")
+
+    # -- frame bend -------------------------------------------------------------------------
+    have_ref = _EXTRA["psi"] in cols
+    have_true = not missing([sig["phi_1"], sig["phi_2"]])
+    if not (have_ref or have_true):
+        skipped.append(f"bend.png skipped: missing {_EXTRA['psi']} and {sig['phi_1']}/{sig['phi_2']}")
+    else:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        if have_ref:
+            ax.plot(t, np.degrees(cols[_EXTRA["psi"]]), "g--", label="psi reference (K, eq. 11)")
+        if have_true:
+            ax.plot(t, np.degrees(_wrap(cols[sig["phi_1"]] - cols[sig["phi_2"]]) / 2), "b-",
+                    label="(phi_1 - phi_2) / 2 (plant)")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("frame bend [deg]")
+        ax.set_title("Frame bend")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        written.append(out_dir / "bend.png")
+        fig.savefig(written[-1], dpi=120)
+        plt.close(fig)
+    return written, skipped

@@ -1,0 +1,83 @@
+"""Test 1 of the paper (builtin:default) through SSP on both engines.
+
+Our master in Jacobi mode and libcosim must agree bit for bit (same algorithm,
+same communication points and step sizes, see test_ssp.py). Our Gauss-Seidel
+differs from them by the coupling delay; on this closed loop that is not a
+small perturbation (at 60 s GS regulates to E = 32 cm while Jacobi ends above
+1 m), so no band is claimed for the closed-loop signals: the test checks what
+must be identical whatever the coupling (K's open-loop reference, the initial
+state, the first torques). The GS-vs-Jacobi band is checked on the small FMUs
+in test_ssp.py, where it has a closed form.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from orchestrator.recorder import read_csv
+
+
+def _available() -> str | None:
+    try:
+        from fmus.build import ensure_built  # noqa: F401
+    except ImportError as e:
+        return f"project FMUs not available yet: {e}"
+    return None
+
+
+pytestmark = pytest.mark.skipif(_available() is not None, reason=str(_available()))
+
+
+@pytest.fixture(scope="module")
+def test1_ssp(tmp_path_factory):
+    from orchestrator.config import load_scenario
+    from orchestrator.ssp import export_ssp
+
+    sc = load_scenario("builtin:default", stop_time=8.0)
+    return sc, export_ssp(sc, tmp_path_factory.mktemp("ssp") / "test1.ssp")
+
+
+def test_test1_ours_jacobi_equals_libcosim_bit_for_bit(test1_ssp, tmp_path):
+    from orchestrator.runner import run
+    from orchestrator.ssp import read_ssp
+
+    sc, ssp = test1_ssp
+    back = read_ssp(ssp)
+    assert back.connections == sc.connections and list(back.instances) == list(sc.instances)
+    ours = run(back, out_dir=tmp_path / "ours", quiet=True, algorithm="jacobi")
+    lc = run(back, out_dir=tmp_path / "lc", quiet=True, engine="libcosim")
+    assert ours.status == lc.status == "ok"
+    a, b = read_csv(ours.out_dir / "timeseries.csv"), read_csv(lc.out_dir / "timeseries.csv")
+    assert list(a) == list(b) and len(a["time"]) == 801
+    for name in a:
+        if name == "plant.collision":  # Boolean: not observable at t0 on libcosim
+            np.testing.assert_array_equal(a[name][1:], b[name][1:])
+            assert math.isnan(b[name][0])
+            continue
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+def test_test1_gauss_seidel_against_libcosim(test1_ssp, tmp_path):
+    """K has no connected inputs in test 1 (ideal variant): its reference trajectory
+    is open loop, so it cannot depend on the coupling and must be identical on
+    both engines and both algorithms. The closed-loop signals do depend on it:
+    Gauss-Seidel applies D's torques over the step they were computed for and
+    feeds S the sensors at t_k+1 (1 step of loop delay), Jacobi/libcosim delays
+    the plant and S by one more step each (3 steps); they start equal and separate."""
+    from orchestrator.runner import run
+
+    sc, ssp = test1_ssp
+    gs = read_csv(run(sc, out_dir=tmp_path / "gs", quiet=True).out_dir / "timeseries.csv")
+    lc = read_csv(run(sc, out_dir=tmp_path / "lc", quiet=True, engine="libcosim").out_dir / "timeseries.csv")
+    k_cols = [c for c in gs if c.startswith("K.")]
+    assert len(k_cols) >= 7
+    for name in k_cols:
+        np.testing.assert_array_equal(gs[name], lc[name], err_msg=name)
+    for name in ("plant.x_R", "plant.y_R", "plant.phi_R"):
+        assert gs[name][0] == lc[name][0]  # same initial state
+    # the torques of the first step are computed from the same initial estimates
+    for name in ("D1.tau_left", "D1.tau_right", "D2.tau_left", "D2.tau_right"):
+        assert gs[name][1] == lc[name][1], name
+    assert np.abs(gs["plant.x_R"] - lc["plant.x_R"]).max() > 1e-3  # and the coupling does matter
