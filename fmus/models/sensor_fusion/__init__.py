@@ -1,0 +1,1 @@
+"""FMU type description (see description.py)."""

@@ -1,0 +1,40 @@
+"""Session fixtures for the FMU conformance tests (fmu_harness.py): each FMU is
+built once into a temporary folder; the C host is compiled once with `cc`."""
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+from typing import Callable
+
+import pytest
+
+from fmus.native import fmi_headers
+
+HERE = Path(__file__).parent
+
+
+@pytest.fixture(scope="session")
+def fmu_out(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("built_fmus")
+
+
+@pytest.fixture(scope="session")
+def built_fmu(fmu_out: Path) -> Callable[[str], Path]:
+    from fmus.build import ensure_built
+
+    cache: dict[str, Path] = {}
+
+    def get(name: str) -> Path:
+        if name not in cache:
+            cache[name] = ensure_built(fmu_out, [name])[name]
+        return cache[name]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def c_host(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    exe = tmp_path_factory.mktemp("c_host") / "host"
+    subprocess.run(["cc", "-O1", "-Wall", "-Werror", f"-I{fmi_headers()}", "-o", str(exe),
+                    str(HERE / "host.c"), "-ldl"], check=True, capture_output=True, text=True)
+    return exe

@@ -1,0 +1,178 @@
+"""The builder and the native shim, on a tiny model of this test's own and on the
+real FMUs: idempotent and reproducible builds, rebuild on a source change, the CLI,
+the shim's binary interface, and how a non-Python host finds (or fails to find)
+Python."""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+
+from fmus.build import build_fmu, ensure_built
+from fmus.builder import recorded_fingerprint
+from fmus.runtime.spec import ModelSpec, Variable
+from fmu_harness import parse_host_outputs, run_c_host
+
+TINY_CORE = '''
+class Accumulator:
+    """y(t + dt) = y(t) + gain * u(t) * dt, y(0) = y0 (sampled data)."""
+
+    def __init__(self, *, gain=1.0, y0=0.0):
+        if not gain > 0:
+            raise ValueError(f"parameter gain must be > 0, got {gain!r}")
+        self.gain, self.y0 = gain, y0
+        self.reset()
+
+    def reset(self):
+        self.y = self.y0
+
+    def outputs(self):
+        return {"y": self.y}
+
+    def step(self, dt, inputs):
+        u = inputs["u"]
+        if u != u:
+            raise ValueError(f"input u is {u!r}")
+        self.y += self.gain * u * dt
+        return self.outputs()
+
+    def get_state(self):
+        return self.y
+
+    def set_state(self, s):
+        self.y = s
+'''
+
+
+@pytest.fixture
+def tiny(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[ModelSpec, Path]:
+    pkg = f"cfmmr_tiny_{os.getpid()}_{tmp_path.name[-6:]}"
+    root = tmp_path / "src"
+    (root / pkg).mkdir(parents=True)
+    (root / pkg / "__init__.py").write_text(TINY_CORE)
+    monkeypatch.syspath_prepend(str(root))
+    spec = ModelSpec(
+        name="TinyAccumulator", description="test model", core=f"{pkg}:Accumulator", packages=(pkg,),
+        variables=(Variable("gain", "parameter", "Real", "gain", unit="1/s", start=2.0),
+                   Variable("y0", "parameter", "Real", "initial value", unit="m", start=0.5),
+                   Variable("u", "input", "Real", "rate input", unit="m", start=0.0),
+                   Variable("y", "output", "Real", "integral", unit="m")))
+    return spec, root / pkg / "__init__.py"
+
+
+def test_tiny_model_builds_validates_and_integrates(tiny: tuple[ModelSpec, Path], tmp_path: Path) -> None:
+    spec, _ = tiny
+    fmu = build_fmu(spec, tmp_path / "out")
+    assert validate_fmu(str(fmu)) == []
+    res = simulate_fmu(str(fmu), stop_time=1.0, step_size=0.01, start_values={"gain": 3.0},
+                       input=None, output=["y"])
+    # u = 0 (start value): y stays at y0; then a constant u = 2 integrates exactly.
+    assert res["y"][-1] == 0.5
+    import numpy as np
+    sig = np.array([(0.0, 2.0), (1.0, 2.0)], dtype=[("time", float), ("u", float)])
+    res = simulate_fmu(str(fmu), stop_time=1.0, step_size=0.01, start_values={"gain": 3.0},
+                       input=sig, output=["y"])
+    assert res["y"][-1] == pytest.approx(0.5 + 3.0 * 2.0 * 1.0, abs=1e-12)
+
+
+def test_build_is_idempotent_reproducible_and_tracks_sources(tiny: tuple[ModelSpec, Path],
+                                                            tmp_path: Path) -> None:
+    spec, source = tiny
+    fmu = build_fmu(spec, tmp_path / "a")
+    mtime, data = fmu.stat().st_mtime_ns, fmu.read_bytes()
+    assert build_fmu(spec, tmp_path / "a") == fmu and fmu.stat().st_mtime_ns == mtime  # not rewritten
+    assert build_fmu(spec, tmp_path / "b").read_bytes() == data                       # reproducible
+    guid = read_model_description(str(fmu)).guid
+    source.write_text(source.read_text() + "\n# changed\n")
+    build_fmu(spec, tmp_path / "a")
+    assert fmu.read_bytes() != data
+    assert read_model_description(str(fmu)).guid != guid
+    with zipfile.ZipFile(fmu) as z:
+        assert "# changed" in z.read(f"resources/{spec.packages[0]}/__init__.py").decode()
+
+
+def test_ensure_built_defaults_to_build_fmus_and_skips_up_to_date(tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    first = ensure_built(names=["KinematicController"])
+    assert first == {"KinematicController": Path("build/fmus/KinematicController.fmu")}
+    fp = recorded_fingerprint(first["KinematicController"])
+    mtime = first["KinematicController"].stat().st_mtime_ns
+    assert ensure_built(names=["KinematicController"]) == first
+    assert first["KinematicController"].stat().st_mtime_ns == mtime
+    assert recorded_fingerprint(first["KinematicController"]) == fp
+    with pytest.raises(ValueError, match="unknown FMU type 'Nope'"):
+        ensure_built(names=["Nope"])
+
+
+def test_cli_build(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from orchestrator.cli import main
+
+    assert main(["build", "--out", str(tmp_path), "DynamicController"]) == 0
+    assert (tmp_path / "DynamicController.fmu").exists()
+    assert "DynamicController:" in capsys.readouterr().out
+    assert main(["build", "--out", str(tmp_path), "Nope"]) == 2
+
+
+def test_shim_needs_no_libpython_and_exports_fmi2(built_fmu) -> None:
+    if shutil.which("readelf") is None or shutil.which("nm") is None:
+        pytest.skip("binutils not installed")
+    fmu = built_fmu("KinematicController")
+    with zipfile.ZipFile(fmu) as z:
+        names = z.namelist()
+        so = z.read("binaries/linux64/KinematicController.so")
+    assert "resources/cfmmr_native/libpythonfmu-export.so" in names
+    path = Path(os.environ.get("TMPDIR", "/tmp")) / f"cfmmr_shim_probe_{os.getpid()}.so"
+    path.write_bytes(so)
+    try:
+        dyn = subprocess.run(["readelf", "-d", str(path)], capture_output=True, text=True).stdout
+        undefined = subprocess.run(["nm", "-D", "--undefined-only", str(path)], capture_output=True,
+                                   text=True).stdout
+        exported = subprocess.run(["nm", "-D", "--defined-only", str(path)], capture_output=True,
+                                  text=True).stdout
+    finally:
+        path.unlink()
+    assert "libpython" not in dyn
+    assert " Py" not in undefined and "_Py" not in undefined
+    for fn in ("fmi2Instantiate", "fmi2DoStep", "fmi2GetFMUstate", "fmi2SerializeFMUstate"):
+        assert f" T {fn}\n" in exported
+
+
+def test_c_host_with_cfmmr_fmu_python_override(built_fmu, c_host: Path, tmp_path: Path) -> None:
+    from fmus.contract import spec as contract_spec
+
+    spec = contract_spec("KinematicController")
+    fmu = built_fmu(spec.name)
+    unzip = extract(str(fmu), unzipdir=str(tmp_path / "x"))
+    guid = read_model_description(str(fmu)).guid
+    res = run_c_host(c_host, unzip, spec, guid, 5, 0.01, ["x_r"], env={"CFMMR_FMU_PYTHON": sys.executable})
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert spec.value_reference("x_r") in parse_host_outputs(res.stdout)
+
+
+def test_c_host_reports_a_missing_dependency(built_fmu, c_host: Path, tmp_path: Path) -> None:
+    """A Python without numpy (the venv's base interpreter here) cannot run
+    SensorFusion: fmi2Instantiate returns NULL with the import error in the log."""
+    base = getattr(sys, "_base_executable", "")
+    if not base or os.path.abspath(base) == os.path.abspath(sys.executable):
+        pytest.skip("no base interpreter distinct from the test environment")
+    has_numpy = subprocess.run([base, "-c", "import numpy"], capture_output=True).returncode == 0
+    if has_numpy or not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        pytest.skip("the base interpreter has numpy (or no shared libpython)")
+    from fmus.contract import spec as contract_spec
+
+    spec = contract_spec("SensorFusion")
+    fmu = built_fmu(spec.name)
+    unzip = extract(str(fmu), unzipdir=str(tmp_path / "x"))
+    res = run_c_host(c_host, unzip, spec, read_model_description(str(fmu)).guid, 5, 0.01, [],
+                     env={"CFMMR_FMU_PYTHON": base})
+    assert res.returncode == 3, res.stdout
+    assert "cannot instantiate: No module named 'numpy'" in res.stdout

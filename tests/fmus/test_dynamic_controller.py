@@ -1,0 +1,33 @@
+"""Conformance of DynamicController.fmu (tier D): see fmu_harness.Conformance."""
+from __future__ import annotations
+
+import math
+
+from fmu_harness import Conformance
+
+
+def _inputs(k: int, neighbour_ahead: bool) -> dict[str, float]:
+    """An axle lagging a reference that drives forward and turns slightly; the
+    neighbour 0.45 m behind (axle 1) or ahead (axle 2), nearly in line (small
+    frame forces, torques mostly below saturation)."""
+    t = 0.01 * k
+    x_s = 0.19 * t
+    return {"x_r": 0.2 * t + 0.03, "y_r": 0.02, "phi_r": 0.05 + 0.1 * t, "v_r": 0.2, "omega_r": 0.1,
+            "v_r_dot": 0.01 * math.cos(t), "omega_r_dot": 0.0,
+            "x_s": x_s, "y_s": 0.0002 * k, "phi_s": 0.01 * math.sin(3 * t), "v_s": 0.18, "omega_s": 0.05,
+            "x_n": x_s + (0.4499 if neighbour_ahead else -0.4499), "y_n": 0.0002 * k, "phi_n": 0.005}
+
+
+class TestDynamicController(Conformance):
+    NAME = "DynamicController"
+    PARAMS = {"axle": 1, "K1": 25.0}
+    OTHER_PARAMS = {"axle": 2, "robust": False}
+    BAD_PARAMS = [("axle", 3, "axle"), ("frame_model", "spline", "frame_model"),
+                  ("tau_max", -1.0, "tau_max")]
+
+    @staticmethod
+    def inputs(k: int) -> dict[str, float]:
+        return _inputs(k, neighbour_ahead=False)
+
+    def inputs_other(self, k: int) -> dict[str, float]:
+        return _inputs(k + 5, neighbour_ahead=True)
