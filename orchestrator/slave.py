@@ -190,6 +190,56 @@ def _convert(value: Value, var: VariableInfo) -> Value:
     raise ValueError(f"variable {var.name} has unsupported type {t}")
 
 
+class _LogSinks:
+    """One FMI logger for every FmuSlave of the process (fmpy's formatting proxy keeps
+    a single target), dispatching on the instance name the FMU reports, and on the
+    componentEnvironment pointer each instance was given when two live instances
+    share a name. (The environment alone is not enough: pythonfmu-based FMUs have been
+    seen to report one instance's messages with another instance's environment.)"""
+
+    def __init__(self) -> None:
+        self._sinks: dict[int, tuple[str, collections.deque]] = {}
+        self._next = 1
+        self._logger = None
+
+    def register(self, name: str, sink: collections.deque) -> int:
+        key, self._next = self._next, self._next + 1
+        self._sinks[key] = (name, sink)
+        return key
+
+    def unregister(self, key: int | None) -> None:
+        self._sinks.pop(key, None)
+
+    def _find(self, env: int, instance: str) -> collections.deque | None:
+        entry = self._sinks.get(env)
+        if entry is not None and entry[0] == instance:
+            return entry[1]
+        for name, sink in reversed(list(self._sinks.values())):
+            if name == instance:
+                return sink
+        return entry[1] if entry is not None else None
+
+    def logger(self):
+        if self._logger is None:
+            from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+
+            def dispatch(env, instance, status, category, message):
+                try:
+                    text = message.decode("utf-8", "replace") if message else ""
+                    name = instance.decode("utf-8", "replace") if instance else ""
+                    sink = self._find(env or 0, name)
+                    if sink is not None:
+                        sink.append(f"[{_FMI2_STATUS.get(status, status)}] {text}")
+                except Exception:  # never let a logging problem cross the C boundary
+                    pass
+
+            self._logger = fmi2CallbackLoggerTYPE(dispatch)
+        return self._logger
+
+
+_log_sinks = _LogSinks()
+
+
 class FmuSlave(Slave):
     """Any FMI 2.0 Co-Simulation FMU, through fmpy's ``FMU2Slave``.
 
@@ -240,19 +290,14 @@ class FmuSlave(Slave):
     def _make_callbacks(self):
         from fmpy import calloc, free
         from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-
-        log = self._log
-
-        def logger(env, instance, status, category, message):
-            try:
-                text = message.decode("utf-8", "replace") if message else ""
-            except Exception:  # never let a logging problem cross the C boundary
-                text = "?"
-            log.append(f"[{_FMI2_STATUS.get(status, status)}] {text}")
+                               fmi2CallbackFunctions)
 
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        # fmpy's printf-formatting proxy keeps ONE target logger per process, so every
+        # instance shares one dispatching logger (_LogSinks).
+        self._log_key = _log_sinks.register(self.name, self._log)
+        cb.logger = _log_sinks.logger()
+        cb.componentEnvironment = ctypes.c_void_p(self._log_key)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         try:
@@ -299,6 +344,7 @@ class FmuSlave(Slave):
                 fmu.freeInstance()
             except Exception:
                 pass
+            _log_sinks.unregister(getattr(self, "_log_key", None))
 
     # -- errors -----------------------------------------------------------------------
     def _fail(self, call: str, status: int | None, detail: str = "") -> SlaveError:
