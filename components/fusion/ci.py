@@ -8,6 +8,7 @@ algebra is scalar `math` because numpy's per-call overhead on 3 x 3 matrices
 from __future__ import annotations
 
 import math
+from math import atan2, cos, sin
 
 Sym3 = tuple[float, float, float, float, float, float]
 Pose = tuple[float, float, float]
@@ -18,7 +19,7 @@ _GOLD = (math.sqrt(5.0) - 1.0) / 2.0
 
 def wrap(a: float) -> float:
     """Angle wrapped to (-pi, pi] (algorithms.md 1)."""
-    return math.atan2(math.sin(a), math.cos(a))
+    return atan2(sin(a), cos(a))
 
 
 def sym3_det(P: Sym3) -> float:
@@ -44,9 +45,11 @@ def sym3_inv(P: Sym3) -> Sym3:
 
 def sym3_is_pd(P: Sym3) -> bool:
     """Positive definite by Sylvester's leading minors (and finite)."""
-    a, b, _, d, _, _ = P
-    return (all(math.isfinite(v) for v in P) and a > 0.0 and a * d - b * b > 0.0
-            and sym3_det(P) > 0.0)
+    a, b, c, d, e, f = P
+    # (x - x == 0 is False exactly for nan and +-inf)
+    return (a - a == 0.0 and b - b == 0.0 and c - c == 0.0 and d - d == 0.0
+            and e - e == 0.0 and f - f == 0.0 and a > 0.0 and a * d - b * b > 0.0
+            and a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d) > 0.0)
 
 
 def sym3_mul_vec(P: Sym3, v: Pose) -> Pose:
@@ -69,13 +72,29 @@ def congruence(J: Mat3, P: Sym3) -> Sym3:
             r10 * j20 + r11 * j21 + r12 * j22, r20 * j20 + r21 * j21 + r22 * j22)
 
 
+def _congruence_z(j00: float, j01: float, j02: float, j10: float, j11: float, j12: float,
+                  j22: float, P: Sym3) -> Sym3:
+    """congruence(((j00, j01, j02), (j10, j11, j12), (0, 0, j22)), P) with the zero
+    terms of the last row dropped (every Jacobian of 6.3 has that shape). Dropping
+    exact zeros keeps the remaining sums in the same order, so the result is
+    bit-identical to congruence()."""
+    a, b, c, d, e, f = P
+    r00 = j00 * a + j01 * b + j02 * c
+    r01 = j00 * b + j01 * d + j02 * e
+    r02 = j00 * c + j01 * e + j02 * f
+    r10 = j10 * a + j11 * b + j12 * c
+    r11 = j10 * b + j11 * d + j12 * e
+    r12 = j10 * c + j11 * e + j12 * f
+    return (r00 * j00 + r01 * j01 + r02 * j02, r00 * j10 + r01 * j11 + r02 * j12,
+            r02 * j22, r10 * j10 + r11 * j11 + r12 * j12, r12 * j22, j22 * f * j22)
+
+
 def invert_pose(z: Pose, R: Sym3) -> tuple[Pose, Sym3]:
     """zeta = (-)z = [-R(-z_phi)[z_x, z_y]; -z_phi] and J_inv R J_inv^T (6.3, axle 2)."""
     zx, zy, zp = z
     c, s = math.cos(zp), math.sin(zp)
     inv = (-(c * zx + s * zy), s * zx - c * zy, -zp)
-    J = ((-c, -s, s * zx - c * zy), (s, -c, c * zx + s * zy), (0.0, 0.0, -1.0))
-    return inv, congruence(J, R)
+    return inv, _congruence_z(-c, -s, s * zx - c * zy, s, -c, c * zx + s * zy, -1.0, R)
 
 
 def compose(xj: Pose, Pj: Sym3, zeta: Pose, Rz: Sym3) -> tuple[Pose, Sym3]:
@@ -84,10 +103,8 @@ def compose(xj: Pose, Pj: Sym3, zeta: Pose, Rz: Sym3) -> tuple[Pose, Sym3]:
     zx, zy, zp = zeta
     c, s = math.cos(p), math.sin(p)
     b = (x + c * zx - s * zy, y + s * zx + c * zy, p + zp)
-    J1 = ((1.0, 0.0, -s * zx - c * zy), (0.0, 1.0, c * zx - s * zy), (0.0, 0.0, 1.0))
-    J2 = ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
-    P1 = congruence(J1, Pj)
-    P2 = congruence(J2, Rz)
+    P1 = _congruence_z(1.0, 0.0, -s * zx - c * zy, 0.0, 1.0, c * zx - s * zy, 1.0, Pj)
+    P2 = _congruence_z(c, -s, 0.0, s, c, 0.0, 1.0, Rz)
     return b, (P1[0] + P2[0], P1[1] + P2[1], P1[2] + P2[2], P1[3] + P2[3], P1[4] + P2[4],
                P1[5] + P2[5])
 
@@ -118,29 +135,29 @@ def ci_weight(Ia: Sym3, Ib: Sym3, tol: float) -> float:
     D = (Ia[0] - Ib[0], Ia[1] - Ib[1], Ia[2] - Ib[2], Ia[3] - Ib[3], Ia[4] - Ib[4],
          Ia[5] - Ib[5])
     c0, c1, c2, c3 = _det_cubic(Ib, D)
-
-    def p(w: float) -> float:
-        return c0 + w * (c1 + w * (c2 + w * c3))
-
+    # p(w) = c0 + w (c1 + w (c2 + w c3)) written out in the loop (no call per probe).
+    g = _GOLD
     lo, hi = 0.0, 1.0
-    x1 = hi - _GOLD * (hi - lo)
-    x2 = lo + _GOLD * (hi - lo)
-    f1, f2 = p(x1), p(x2)
+    x1 = hi - g * (hi - lo)
+    x2 = lo + g * (hi - lo)
+    f1 = c0 + x1 * (c1 + x1 * (c2 + x1 * c3))
+    f2 = c0 + x2 * (c1 + x2 * (c2 + x2 * c3))
     while hi - lo > tol:
         if f1 < f2:
             lo, x1, f1 = x1, x2, f2
-            x2 = lo + _GOLD * (hi - lo)
-            f2 = p(x2)
+            x2 = lo + g * (hi - lo)
+            f2 = c0 + x2 * (c1 + x2 * (c2 + x2 * c3))
         else:
             hi, x2, f2 = x2, x1, f1
-            x1 = hi - _GOLD * (hi - lo)
-            f1 = p(x1)
+            x1 = hi - g * (hi - lo)
+            f1 = c0 + x1 * (c1 + x1 * (c2 + x1 * c3))
     w = 0.5 * (lo + hi)
-    best, fbest = w, p(w)
-    for end in (0.0, 1.0):
-        fe = p(end)
-        if fe > fbest:
-            best, fbest = end, fe
+    best, fbest = w, c0 + w * (c1 + w * (c2 + w * c3))
+    if c0 > fbest:                              # p(0) = c0 (exactly, as 0 * x = 0)
+        best, fbest = 0.0, c0
+    f_one = c0 + 1.0 * (c1 + 1.0 * (c2 + 1.0 * c3))
+    if f_one > fbest:
+        best = 1.0
     return best
 
 
@@ -171,10 +188,8 @@ def relative_pose(xj: Pose, Pj: Sym3, a: Pose, Pa: Sym3) -> tuple[Pose, Sym3]:
     c, s = math.cos(p), math.sin(p)
     dx, dy = a[0] - x, a[1] - y
     z = (c * dx + s * dy, -s * dx + c * dy, wrap(a[2] - p))
-    Jj = ((-c, -s, -s * dx + c * dy), (s, -c, -c * dx - s * dy), (0.0, 0.0, -1.0))
-    Ja = ((c, s, 0.0), (-s, c, 0.0), (0.0, 0.0, 1.0))
-    P1 = congruence(Jj, Pj)
-    P2 = congruence(Ja, Pa)
+    P1 = _congruence_z(-c, -s, -s * dx + c * dy, s, -c, -c * dx - s * dy, -1.0, Pj)
+    P2 = _congruence_z(c, s, 0.0, -s, c, 0.0, 1.0, Pa)
     return z, (P1[0] + P2[0], P1[1] + P2[1], P1[2] + P2[2], P1[3] + P2[3], P1[4] + P2[4],
                P1[5] + P2[5])
 

@@ -46,7 +46,6 @@ as a diagnostic.
 """
 from __future__ import annotations
 
-import copy
 import math
 from typing import Any, Mapping, Sequence
 
@@ -217,8 +216,7 @@ class SensorFusion:
 
     def get_state(self) -> dict[str, Any]:
         """Picklable snapshot; set_state(get_state()) continues bit-identically."""
-        return {"type": "SensorFusion", "filter": copy.deepcopy(self.ekf.filter),
-                "theta_prev": self.ekf.theta_prev, "inputs": dict(self._inputs),
+        return {"type": "SensorFusion", "ekf": self.ekf.get_state(), "inputs": dict(self._inputs),
                 "rps_prev": self._rps_prev, "k": self._k, "out": dict(self._out),
                 "pose0": (self.x0, self.y0, self.phi0)}
 
@@ -226,15 +224,13 @@ class SensorFusion:
         try:
             if state["type"] != "SensorFusion" or set(state["inputs"]) != set(self.input_names):
                 raise KeyError("type")
-            filt = copy.deepcopy(state["filter"])
-            theta_prev, inputs = tuple(state["theta_prev"]), dict(state["inputs"])
+            ekf_state, inputs = state["ekf"], dict(state["inputs"])
             rps_prev, k, out = state["rps_prev"], int(state["k"]), dict(state["out"])
             pose0 = tuple(state["pose0"])
-        except (KeyError, TypeError):
+            self.ekf.set_state(ekf_state)
+        except (KeyError, TypeError, ValueError):
             raise ValueError("state is not a SensorFusion.get_state() snapshot of this "
                              "configuration") from None
-        self.ekf.filter = filt
-        self.ekf.theta_prev = theta_prev  # type: ignore[assignment]
         self._inputs, self._rps_prev, self._k, self._out = inputs, rps_prev, k, out
         self.x0, self.y0, self.phi0 = pose0
 
@@ -247,20 +243,14 @@ class SensorFusion:
             raise ValueError(f"dt must be a finite positive number, got {dt!r}")
         cur = self._inputs
         if inputs:
-            new = dict(cur)
             for name, value in inputs.items():
-                # Fast path: a finite float of a known name (x - x is nan for nan/inf).
-                if value.__class__ is float and value - value == 0.0 and name in new:
-                    new[name] = value
-                    continue
-                if name not in cur:
-                    raise ValueError(f"unknown input {name!r} (SensorFusion inputs: "
-                                     f"{', '.join(self.input_names)})")
-                if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                        or not math.isfinite(value):
-                    raise ValueError(f"input {name} is {value!r}")
-                new[name] = float(value)
-            cur = new
+                # Fast path: a finite float of a known name (x - x is nan for nan/inf);
+                # all valid: taken over in place below, without a copy.
+                if value.__class__ is not float or value - value != 0.0 or name not in cur:
+                    cur = self._checked_inputs(inputs)
+                    break
+            else:
+                cur.update(inputs)
         self._inputs = cur
 
         rx, ry, rp, rcov = self.rps.measure([cur[n] for n in self.strain_names])
@@ -275,6 +265,21 @@ class SensorFusion:
         self._k += 1
         self._out = self._make_outputs((rx, ry, rp), omega)
         return dict(self._out)
+
+    def _checked_inputs(self, inputs: Mapping[str, float]) -> dict[str, float]:
+        """The inputs after this step's values, checked one by one (the slow path of
+        step(); raises before anything changes)."""
+        cur = self._inputs
+        new = dict(cur)
+        for name, value in inputs.items():
+            if name not in cur:
+                raise ValueError(f"unknown input {name!r} (SensorFusion inputs: "
+                                 f"{', '.join(self.input_names)})")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
+                raise ValueError(f"input {name} is {value!r}")
+            new[name] = float(value)
+        return new
 
     def _fuse(self, cur: Mapping[str, float], Pn: tuple[float, ...]) -> float:
         """Tier 2 at the previous sample time (module docstring); returns omega*."""
