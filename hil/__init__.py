@@ -1,2 +1,19 @@
-"""CAN gateway for hardware-in-the-loop: drive profiles (ODrive CANSimple,
-CiA 402, DBC map), the real-time loop, the safety chain and emulated drives."""
+"""CAN gateway for hardware-in-the-loop: the controller FMUs drive real CAN motor
+controllers in real time, with the plant instance replaced by the gateway
+(docs/hardware.md; design notes: shared/docs/hil-can.md).
+
+Modules, one job each:
+  config        gateway TOML -> validated dataclasses (located errors, CAN-id overlaps)
+  transport     open_bus (explicit kwargs, never can.rc), FaultyBus (fault injection)
+  odrive_codec  ODrive CANSimple DBC (hil/dbc) + struct fast paths
+  cia402_od     built-in minimal CiA 301/402 object dictionary
+  profiles/     DriveProfile ABC; odrive (CANSimple), cia402 (canopen), dbc (generic)
+  safety        conditioning chain (NaN, clamp, slew), modes, fault classes
+  gateway       the cycle: poll (RX, health) / write (safety, TX); state machine
+  rt, loop      absolute-deadline pacing, histograms, the shared cycle runner
+  slave         the gateway as an orchestrator Slave (replaces "plant")
+  run, cmd_hil  `cfmmr hil SCENARIO --gateway GW.toml`
+  replay        decode a CAN log (ASC/BLF) with the live decoders
+  scripted      constant-torque source for commissioning / the kill test
+  emulator/     drive core + ODrive / CiA 402 / DBC faces, plants, rig, harness, SLCAN hub
+"""

@@ -1,0 +1,1 @@
+"""DBC files shipped with the gateway (package data)."""

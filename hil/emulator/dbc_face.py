@@ -1,0 +1,103 @@
+"""Emulated devices for the generic DBC profile: a torque-controlled axis and the
+strain-gauge board of hil/dbc/cfmmr_strain.dbc (with a 4-bit alive counter)."""
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import can
+
+from hil.config import load_dbc
+from hil.emulator.core import DriveCore, DriveParams, motor_turns, wheel_torque
+from hil.emulator.odrive_face import _next
+
+
+class DbcAxisFace:
+    """Decodes the torque message, sends position/velocity every ``period_s``; the
+    command timeout is ``DriveParams.watchdog_timeout_s``."""
+
+    def __init__(self, rig: Any, axis: Any, dbc_path: str, *, params: DriveParams = DriveParams(), period_s: float = 0.01):
+        self.rig, self.axis = rig, axis
+        db = load_dbc(dbc_path)
+        d = axis.dbc
+        self.tmsg = db.get_message_by_name(d.torque_message)
+        self.fmsg = db.get_message_by_name(d.feedback_message)
+        self.core = DriveCore(axis.name, params)
+        self.core.armed = True
+        self.period = period_s
+        self.next_fb = rig.clock.now()
+        self.counter = 0
+        self.send_feedback = True
+
+    def ids(self) -> set[int]:
+        return {self.tmsg.frame_id}
+
+    def on_frame(self, msg: can.Message, now: float) -> None:
+        try:
+            v = self.tmsg.decode(bytes(msg.data), decode_choices=False)
+        except Exception:  # noqa: BLE001
+            return
+        self.core.command(float(v[self.axis.dbc.torque_signal]), now)
+        self.core.feed(now)
+        if not self.core.armed and not self.core.errors:
+            self.core.armed = True
+
+    def applied_wheel_torque(self) -> float:
+        vel = motor_turns(self.axis, self.rig.plant.omega[self.axis.name])
+        return wheel_torque(self.axis, self.core.torque(vel))
+
+    def tick(self, now: float) -> None:
+        self.core.update(now)
+        self.core.errors = 0    # a generic device re-enables on the next command
+        if now >= self.next_fb - 1e-9:
+            self.next_fb = _next(self.next_fb, self.period, now)
+            if not self.send_feedback:
+                return
+            d = self.axis.dbc
+            k = 1.0 if d.position_unit == "rev" else 2 * math.pi
+            name = self.axis.name
+            values = {s.name: 0 for s in self.fmsg.signals}
+            values[d.position_signal] = k * motor_turns(self.axis, self.rig.plant.theta[name])
+            if d.velocity_signal:
+                values[d.velocity_signal] = k * motor_turns(self.axis, self.rig.plant.omega[name])
+            if d.counter_signal:
+                values[d.counter_signal] = self.counter
+                self.counter = (self.counter + 1) % 16
+            self.rig.send(can.Message(arbitration_id=self.fmsg.frame_id, data=self.fmsg.encode(values), is_extended_id=False))
+
+
+class StrainBoardFace:
+    """Publishes the plant's strain1..strainN (``plant.extra``) in DBC messages every period."""
+
+    def __init__(self, rig: Any, dbc_path: str, layout: Sequence[tuple[str, Sequence[tuple[str, str]]]] = (
+            ("Strain_A", (("Strain1", "strain1"), ("Strain2", "strain2"), ("Strain3", "strain3"))),
+            ("Strain_B", (("Strain4", "strain4"), ("Strain5", "strain5")))), period_s: float = 0.01):
+        self.rig = rig
+        db = load_dbc(dbc_path)
+        self.layout = [(db.get_message_by_name(m), sigs) for m, sigs in layout]
+        self.period = period_s
+        self.next = rig.clock.now()
+        self.counter = 0
+        self.core = None
+        self.send_feedback = True
+
+    def ids(self) -> set[int]:
+        return set()
+
+    def on_frame(self, msg: can.Message, now: float) -> None:
+        pass
+
+    def tick(self, now: float) -> None:
+        if now < self.next - 1e-9:
+            return
+        self.next = _next(self.next, self.period, now)
+        if not self.send_feedback:
+            return
+        extra = self.rig.plant.extra
+        for msg, sigs in self.layout:
+            values = {"Counter": self.counter}
+            for sig, port in sigs:
+                lo, hi = msg.get_signal_by_name(sig).minimum, msg.get_signal_by_name(sig).maximum
+                values[sig] = min(max(float(extra.get(port, 0.0)), lo), hi)
+            self.rig.send(can.Message(arbitration_id=msg.frame_id, data=msg.encode(values), is_extended_id=False))
+        self.counter = (self.counter + 1) % 16

@@ -1,0 +1,168 @@
+"""A set of emulated drives on one python-can bus with a plant behind them
+(hil-can.md 9.1-9.2).
+
+* lockstep: :meth:`EmulatedRig.advance` moves a shared :class:`ManualClock` by h in
+  ``tick_s`` substeps: commands received at the start apply, drives update
+  (watchdogs), the plant steps every ``plant_dt``, cyclic frames due are sent.
+  Deterministic, faster than real time, one thread.
+* wall clock: :meth:`start` runs the same substep on an absolute-deadline thread
+  (soak, jitter, cross-process tests); :meth:`serving` answers SDO from a helper
+  thread while a lockstep gateway runs its blocking CiA 402 start-up.
+"""
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from typing import Any, Iterator
+
+import can
+
+from hil.emulator.cia402_face import Cia402Face
+from hil.emulator.core import DriveParams
+from hil.emulator.dbc_face import DbcAxisFace, StrainBoardFace
+from hil.emulator.odrive_face import OdriveFace
+
+
+class EmulatedRig:
+    def __init__(self, bus: can.BusABC, plant: Any, clock: Any, *, tick_s: float = 0.001, plant_dt: float | None = None):
+        if tick_s <= 0:
+            raise ValueError(f"tick_s must be positive, got {tick_s}")
+        self.bus = bus
+        self.plant = plant
+        self.clock = clock
+        self.tick = tick_s
+        self.plant_dt = plant_dt or tick_s
+        self._plant_every = max(1, round(self.plant_dt / tick_s))
+        self.faces: list[Any] = []
+        self.drives: list[Any] = []
+        self._dispatch: dict[int, list[Any]] = {}
+        self._ticks = 0
+        self._t_base = clock.now()
+        self._lock = threading.RLock()
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self.rx_frames = 0
+        self.wall_lateness_max = 0.0
+        # False holds the plant still (e.g. while the gateway arms, so an emulated
+        # run starts from the same plant state as a co-simulation at t = 0).
+        self.plant_running = True
+
+    # -- building -------------------------------------------------------------------
+    def bus_for_faces(self) -> can.BusABC:
+        return self.bus
+
+    def send(self, msg: can.Message) -> None:
+        self.bus.send(msg)
+
+    def add(self, face: Any) -> Any:
+        self.faces.append(face)
+        if getattr(face, "core", None) is not None:
+            self.drives.append(face)
+        for cid in face.ids():
+            self._dispatch.setdefault(cid, []).append(face)
+        return face
+
+    def add_odrive(self, axis: Any, **kw: Any) -> OdriveFace:
+        if "watchdog_timeout_s" in kw or "feed_on" in kw:
+            kw["params"] = DriveParams(watchdog_timeout_s=kw.pop("watchdog_timeout_s", axis.odrive.watchdog_timeout_s),
+                                       feed_on=kw.pop("feed_on", "setpoints"))
+        kw.setdefault("params", DriveParams(watchdog_timeout_s=axis.odrive.watchdog_timeout_s))
+        return self.add(OdriveFace(self, axis, **kw))
+
+    def add_cia402(self, axis: Any, **kw: Any) -> Cia402Face:
+        return self.add(Cia402Face(self, axis, **kw))
+
+    def add_dbc_axis(self, axis: Any, dbc_path: str, **kw: Any) -> DbcAxisFace:
+        return self.add(DbcAxisFace(self, axis, dbc_path, **kw))
+
+    def add_strain_board(self, dbc_path: str, **kw: Any) -> StrainBoardFace:
+        return self.add(StrainBoardFace(self, dbc_path, **kw))
+
+    def face(self, name: str) -> Any:
+        for f in self.drives:
+            if f.axis.name == name:
+                return f
+        raise KeyError(name)
+
+    # -- stepping ---------------------------------------------------------------------
+    def poll_rx(self, now: float) -> None:
+        while True:
+            msg = self.bus.recv(0.0)
+            if msg is None:
+                return
+            self.rx_frames += 1
+            for f in self._dispatch.get(msg.arbitration_id, ()):
+                f.on_frame(msg, now)
+
+    def _substep(self, t: float) -> None:
+        plant = self.plant
+        for f in self.drives:
+            plant.torque[f.axis.name] = f.applied_wheel_torque()
+        self._ticks += 1
+        if self._ticks % self._plant_every == 0 and self.plant_running:
+            plant.step(self.plant_dt)
+        for f in self.faces:
+            f.tick(t)
+        self.poll_rx(t)
+
+    def advance(self, h: float) -> None:
+        """Lockstep: move the manual clock by h (a multiple of tick_s)."""
+        n = round(h / self.tick)
+        with self._lock:
+            self.poll_rx(self.clock.now())
+            for _ in range(n):
+                t = self._t_base + (self._ticks + 1) * self.tick
+                self.clock.set(t)
+                self._substep(t)
+
+    # -- wall clock ----------------------------------------------------------------------
+    def start(self) -> None:
+        """Run the substeps on a thread at absolute deadlines of the monotonic clock."""
+        if self._thread is not None:
+            raise RuntimeError("rig already running")
+        self._stop.clear()
+
+        def loop() -> None:
+            deadline = time.perf_counter()
+            while not self._stop.is_set():
+                deadline += self.tick
+                remaining = deadline - time.perf_counter()
+                if remaining > 0:
+                    time.sleep(remaining)
+                now = time.perf_counter()
+                late = now - deadline
+                if late > self.wall_lateness_max:
+                    self.wall_lateness_max = late
+                if late > 0.05:              # far behind (machine stalled): re-base, do not burst
+                    deadline = now
+                with self._lock:
+                    self._substep(now)
+
+        self._thread = threading.Thread(target=loop, name="emulated-rig", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join(timeout=2.0)
+            self._thread = None
+
+    @contextlib.contextmanager
+    def serving(self, period_s: float = 0.0005) -> Iterator[None]:
+        """Answer frames (SDO) from a helper thread without advancing time."""
+        stop = threading.Event()
+
+        def loop() -> None:
+            while not stop.is_set():
+                with self._lock:
+                    self.poll_rx(self.clock.now())
+                time.sleep(period_s)
+
+        th = threading.Thread(target=loop, name="rig-serving", daemon=True)
+        th.start()
+        try:
+            yield
+        finally:
+            stop.set()
+            th.join(timeout=2.0)

@@ -1,0 +1,133 @@
+"""An emulated Lawicel SLCAN adapter on a TCP socket (127.0.0.1 only), bridging
+to a python-can bus: the cross-process transport of hil-can.md 2.1 option 2.
+
+The gateway process opens ``interface = "slcan", channel = "socket://127.0.0.1:PORT"``
+(python-can's real slcan driver, through pyserial's ``serial_for_url``); this hub
+answers the adapter commands (``C``, ``O``, ``L``, ``Sn``, ``V``, ``N``) with ``\\r``,
+turns ``t``/``T``/``r``/``R`` lines into frames on ``bus`` and frames from ``bus``
+into lines. One client at a time; a client that disconnects (e.g. SIGKILL) is
+simply dropped, the bus side keeps running.
+"""
+from __future__ import annotations
+
+import socket
+import threading
+
+import can
+
+
+def encode_line(msg: can.Message) -> bytes:
+    if msg.is_remote_frame:
+        head = f"R{msg.arbitration_id:08X}{msg.dlc:d}" if msg.is_extended_id else f"r{msg.arbitration_id:03X}{msg.dlc:d}"
+        return head.encode() + b"\r"
+    head = f"T{msg.arbitration_id:08X}{msg.dlc:d}" if msg.is_extended_id else f"t{msg.arbitration_id:03X}{msg.dlc:d}"
+    return head.encode() + bytes(msg.data).hex().upper().encode() + b"\r"
+
+
+def decode_line(line: str) -> can.Message | None:
+    if not line:
+        return None
+    kind = line[0]
+    if kind in "tr":
+        cid, dlc, ext = int(line[1:4], 16), int(line[4]), False
+        data = line[5:5 + 2 * dlc]
+    elif kind in "TR":
+        cid, dlc, ext = int(line[1:9], 16), int(line[9]), True
+        data = line[10:10 + 2 * dlc]
+    else:
+        return None
+    remote = kind in "rR"
+    return can.Message(arbitration_id=cid, is_extended_id=ext, is_remote_frame=remote, dlc=dlc,
+                       data=b"" if remote else bytes.fromhex(data))
+
+
+class SlcanTcpHub:
+    def __init__(self, bus: can.BusABC, host: str = "127.0.0.1", port: int = 0):
+        if host not in ("127.0.0.1", "localhost", "::1"):
+            raise ValueError(f"SlcanTcpHub listens on loopback only, got host {host!r}")
+        self.bus = bus
+        self.server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.server.bind((host, port))
+        self.server.listen(1)
+        self.server.settimeout(0.1)
+        self.port = self.server.getsockname()[1]
+        self._client: socket.socket | None = None
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self.frames_in = 0
+        self.frames_out = 0
+        self.disconnects = 0
+        self._threads = [threading.Thread(target=self._accept_loop, daemon=True, name="slcan-accept"),
+                         threading.Thread(target=self._bus_loop, daemon=True, name="slcan-bus")]
+        for t in self._threads:
+            t.start()
+
+    @property
+    def url(self) -> str:
+        return f"socket://127.0.0.1:{self.port}"
+
+    def _accept_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                conn, _ = self.server.accept()
+            except (socket.timeout, OSError):
+                continue
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            with self._lock:
+                self._client = conn
+            self._serve(conn)
+            with self._lock:
+                self._client = None
+            self.disconnects += 1
+
+    def _serve(self, conn: socket.socket) -> None:
+        buf = b""
+        conn.settimeout(0.1)
+        while not self._stop.is_set():
+            try:
+                chunk = conn.recv(4096)
+            except socket.timeout:
+                continue
+            except OSError:
+                return
+            if not chunk:
+                return
+            buf += chunk
+            while b"\r" in buf:
+                line, buf = buf.split(b"\r", 1)
+                text = line.decode(errors="replace")
+                msg = decode_line(text)
+                if msg is not None:
+                    self.frames_in += 1
+                    self.bus.send(msg)
+                    self._write(b"z\r" if text[0] in "tr" else b"Z\r")
+                else:
+                    self._write(b"\r")
+
+    def _write(self, data: bytes) -> None:
+        with self._lock:
+            c = self._client
+        if c is None:
+            return
+        try:
+            c.sendall(data)
+        except OSError:
+            pass
+
+    def _bus_loop(self) -> None:
+        while not self._stop.is_set():
+            msg = self.bus.recv(0.05)
+            if msg is None or msg.is_error_frame:
+                continue
+            self.frames_out += 1
+            self._write(encode_line(msg))
+
+    def close(self) -> None:
+        self._stop.set()
+        for t in self._threads:
+            t.join(timeout=2.0)
+        with self._lock:
+            if self._client is not None:
+                self._client.close()
+        self.server.close()

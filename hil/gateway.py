@@ -1,0 +1,482 @@
+"""The gateway core: one loop cycle = ``poll()`` (drain RX, decode, health) then
+``write()`` (safety chain, TX), with the FMU side in between (hil-can.md 8.2).
+
+State machine and fault classes follow hil-can.md 8.6:
+
+* class A (command side: non-finite torque, FMU error, RT lag or overrun
+  streak) -> SAFE_STOP with ``safety.safe_stop`` (``damping``: tau = -K_d qd
+  until every |qd| < standstill for standstill_hold_s, then disarm; bounded by
+  safe_stop_timeout_s) -> FAULTED;
+* class B (stale or frozen feedback, heartbeat loss, drive error or reset) ->
+  zero torque and disarm on *all* axes, error details fetched -> FAULTED;
+* class C (bus-off, send() exceptions) -> TX stops in the same cycle -> FAULTED;
+  the drives protect themselves by their watchdogs; bus recovery does not re-arm;
+* E-stop -> ODrive Estop / CiA 402 quick stop to every axis in the same cycle.
+
+FAULTED is latched: only :meth:`Gateway.reset` (operator; interlocks: E-stop
+released, every command |tau| small, feedback fresh, bus up) re-arms, with the
+full start-up (state confirmation) and a torque ramp-in. Every time is taken
+from the injected monotonic clock (never ``msg.timestamp``, which is epoch).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Mapping
+
+import can
+
+from hil.config import GatewayConfig
+from hil.profiles.base import DriveProfile, make_profile
+from hil.profiles.dbc import SignalReader
+from hil.rt import ManualClock, MonotonicClock
+from hil.safety import Conditioner, Fault, FaultClass, Mode, StartupError
+from hil.transport import CAN_ERR_BUSOFF, CAN_ERR_CRTL, CAN_ERR_RESTARTED, open_bus
+
+
+class Gateway:
+    """Gateway over the configured buses; ``buses`` may be given (tests, FaultyBus)."""
+
+    def __init__(self, cfg: GatewayConfig, *, clock: Any = None, buses: Mapping[str, can.BusABC] | None = None):
+        self.cfg = cfg
+        self.clock = clock or MonotonicClock(cfg.realtime.spin_us * 1e-6)
+        self.h = cfg.period_s
+        self._own_buses = buses is None
+        self.buses: dict[str, can.BusABC] = dict(buses) if buses is not None else {
+            name: open_bus(b.kwargs) for name, b in cfg.buses.items()}
+        self.mode = Mode.DISCONNECTED
+        self.faults: list[Fault] = []
+        self.warnings: list[str] = []
+        self.cycle_index = 0
+        self._now = 0.0
+        self.tx_enabled = True
+        self.bus_off = False
+        self.estop_asserted = False
+        self._estop_done = False
+        self._pending_disarm = False
+        self._diag_axes: set[int] = set()
+        self.startup_error: str | None = None
+        self.counters = {"rx_frames": 0, "rx_unknown": 0, "rx_cap_hit": 0, "error_frames": 0,
+                         "error_warnings": 0, "tx_frames": 0, "tx_errors": 0, "bus_restarts": 0}
+        self.feedback_log: list | None = None     # (axis index, q, qd) per decode when recording
+        shared: dict[str, Any] = {}
+        self.profiles: list[DriveProfile] = []
+        self.dispatch: dict[str, dict[int, Callable]] = {name: {} for name in self.buses}
+        self._tx = {name: self._make_tx(name) for name in self.buses}
+        for i, axis in enumerate(cfg.axes):
+            p = make_profile(axis, cfg, self._tx[axis.bus], shared)
+            self.profiles.append(p)
+            for cid in p.rx_ids():
+                self.dispatch[axis.bus][cid] = self._decoder(i, p)
+        self.readers: list[SignalReader] = []
+        groups: dict[tuple, list] = {}
+        for s in cfg.signals:
+            groups.setdefault((s.bus, s.file, s.message), []).append(s)
+        for (bus, _, _), sigs in groups.items():
+            r = SignalReader(cfg, sigs)
+            self.readers.append(r)
+            self.dispatch[bus][r.frame_id] = r.on_frame
+        n = len(cfg.axes)
+        self.conditioners = [Conditioner(a.torque_limit_nm / a.gear_ratio, a.torque_slew_nm_per_s / a.gear_ratio, self.h)
+                             for a in cfg.axes]
+        self.tau_cmd = [0.0] * n          # wheel side, from the FMUs
+        self.tau_applied = [0.0] * n      # wheel side, after the chain
+        self.saturated = [False] * n
+        self.valid = [False] * n
+        self.age = [math.inf] * n
+        self.max_age = 0.0
+        self._torque_high_since = [math.inf] * n
+        self._safe_stop_t0 = 0.0
+        self._standstill_since = math.inf
+        self._active_since = math.inf
+        self._ramp = False
+        # CANopen master duties per bus (SYNC last, heartbeat from the loop).
+        self._canopen_buses = sorted({a.bus for a in cfg.axes if a.profile == "cia402"})
+        m = cfg.canopen.master_node_id
+        self._sync = can.Message(arbitration_id=0x080, data=b"", dlc=0, is_extended_id=False)
+        self._master_hb = can.Message(arbitration_id=0x700 + m, data=bytes([0x05]), is_extended_id=False)
+        self._next_master_hb = -math.inf
+
+    # ------------------------------------------------------------------ helpers
+    def _make_tx(self, bname: str) -> Callable[[can.Message], bool]:
+        def tx(msg: can.Message) -> bool:
+            if not self.tx_enabled:
+                return False
+            try:
+                self.buses[bname].send(msg)
+            except (can.CanError, OSError) as exc:
+                self.counters["tx_errors"] += 1
+                self._fault(FaultClass.C, None, f"send() failed on bus {bname!r}: {exc}")
+                return False
+            self.counters["tx_frames"] += 1
+            return True
+        return tx
+
+    def _decoder(self, i: int, p: DriveProfile) -> Callable[[can.Message, float], None]:
+        def decode(msg: can.Message, now: float) -> None:
+            n = p.state.fb_count
+            p.on_frame(msg, now)
+            if self.feedback_log is not None and p.state.fb_count != n:
+                self.feedback_log.append((i, p.state.q, p.state.qd))
+        return decode
+
+    def axis_index(self, name: str) -> int:
+        for i, a in enumerate(self.cfg.axes):
+            if a.name == name:
+                return i
+        raise KeyError(f"no axis {name!r}; axes: {[a.name for a in self.cfg.axes]}")
+
+    def _fault(self, klass: str, axis: str | None, cause: str) -> None:
+        now = self._now
+        if self.mode == Mode.FAULTED and klass not in (FaultClass.C, FaultClass.E):
+            return
+        self.faults.append(Fault(self.cycle_index, now, klass, axis, cause))
+        if klass == FaultClass.A:
+            if self.mode == Mode.ACTIVE:
+                self.mode = Mode.SAFE_STOP
+                self._safe_stop_t0 = now
+                self._standstill_since = math.inf
+            return
+        if klass == FaultClass.C:
+            self.tx_enabled = False
+        else:
+            self._pending_disarm = True
+        self.mode = Mode.FAULTED
+
+    # ------------------------------------------------------------------ life cycle
+    def configure(self) -> None:
+        """Blocking set-up before the loop: CiA 402 SDO checks (canopen client with a
+        temporary Notifier on the bus; stopped before the loop drains the bus itself)."""
+        self._now = self.clock.now()
+        co = [p for p in self.profiles if p.profile == "cia402"]
+        try:
+            for bname in self._canopen_buses:
+                import canopen
+                bus = self.buses[bname]
+                network = canopen.Network(bus)
+                notifier = can.Notifier(bus, network.listeners, timeout=0.005)
+                try:
+                    for p in co:
+                        if p.axis.bus == bname:
+                            p.configure(network)
+                finally:
+                    notifier.stop()
+                while bus.recv(0.0) is not None:   # SDO traffic is not loop input
+                    pass
+        except StartupError as exc:
+            self.startup_error = str(exc)
+            self.faults.append(Fault(0, self._now, FaultClass.CONFIG, None, str(exc)))
+            self.mode = Mode.FAULTED
+            raise
+        self.mode = Mode.CONFIGURED
+
+    def activate(self) -> None:
+        """Start the verification + arming stepper (progresses in write())."""
+        if self.mode not in (Mode.CONFIGURED,):
+            raise RuntimeError(f"activate() needs CONFIGURED, gateway is {self.mode.name}")
+        self._begin_startup(ramp=False)
+
+    def _begin_startup(self, ramp: bool) -> None:
+        # Frames queued before this point (e.g. while the FMUs loaded) are history, not
+        # observations: counting them would fake heartbeat rates in the start-up checks.
+        for bus in self.buses.values():
+            for _ in range(100000):
+                if bus.recv(0.0) is None:
+                    break
+        now = self.clock.now()
+        self._now = now
+        self.mode = Mode.STARTUP
+        self._ramp = ramp
+        self.startup_error = None
+        for i, p in enumerate(self.profiles):
+            p.startup_begin(now, verify=True)
+            self.conditioners[i].reset()
+            self._torque_high_since[i] = math.inf
+
+    def estop(self) -> None:
+        """Software E-stop: acted on in this cycle's write(); latches FAULTED."""
+        self.estop_asserted = True
+        self._estop_done = False
+
+    def release_estop(self) -> None:
+        self.estop_asserted = False
+
+    def reset(self) -> None:
+        """Operator re-arm. Refused (RuntimeError naming why) unless every interlock holds."""
+        now = self.clock.now()
+        reasons = []
+        if self.estop_asserted:
+            reasons.append("E-stop still asserted")
+        thr = self.cfg.safety.rearm_requires_zero_cmd_nm
+        for a, t in zip(self.cfg.axes, self.tau_cmd):
+            if not math.isfinite(t) or abs(t) > thr:
+                reasons.append(f"{a.name}: torque command {t!r} N.m exceeds {thr} N.m (reset the controllers first)")
+        if self.bus_off:
+            reasons.append("bus-off not recovered")
+        for a, p in zip(self.cfg.axes, self.profiles):
+            if now - p.state.pos_time > a.feedback_timeout_s:
+                reasons.append(f"{a.name}: feedback stale")
+        if self.mode not in (Mode.FAULTED, Mode.CONFIGURED):
+            reasons.append(f"gateway is {self.mode.name}, not FAULTED")
+        if reasons:
+            raise RuntimeError("reset refused: " + "; ".join(reasons))
+        self.tx_enabled = True
+        self._pending_disarm = False
+        self._diag_axes.clear()
+        self._begin_startup(ramp=True)
+
+    def shutdown(self) -> None:
+        """Disarm every axis (if the bus allows) and close the buses this gateway opened."""
+        self._now = self.clock.now()
+        if self.tx_enabled and self.mode in (Mode.STARTUP, Mode.ACTIVE, Mode.SAFE_STOP, Mode.FAULTED):
+            for p in self.profiles:
+                p.disarm(self._now)
+            self._tail(self._now)
+        self.mode = Mode.DISCONNECTED
+        if self._own_buses:
+            for bus in self.buses.values():
+                bus.shutdown()
+
+    # ------------------------------------------------------------------ the cycle
+    def poll(self) -> None:
+        """Drain RX (capped per bus), decode, evaluate health; outputs are then current."""
+        now = self.clock.now()
+        self._now = now
+        cap = self.cfg.realtime.max_rx_per_cycle
+        c = self.counters
+        for bname, bus in self.buses.items():
+            table = self.dispatch[bname]
+            n = 0
+            while n < cap:
+                try:
+                    msg = bus.recv(0.0)
+                except (can.CanError, OSError) as exc:
+                    self._fault(FaultClass.C, None, f"recv() failed on bus {bname!r}: {exc}")
+                    break
+                if msg is None:
+                    break
+                n += 1
+                if msg.is_error_frame:
+                    self._on_error_frame(bname, msg)
+                    continue
+                handler = table.get(msg.arbitration_id)
+                if handler is None:
+                    c["rx_unknown"] += 1
+                else:
+                    handler(msg, now)
+            else:
+                c["rx_cap_hit"] += 1
+            c["rx_frames"] += n
+        self._evaluate(now)
+
+    def _on_error_frame(self, bname: str, msg: can.Message) -> None:
+        self.counters["error_frames"] += 1
+        flags = msg.arbitration_id
+        if flags & CAN_ERR_BUSOFF:
+            self.bus_off = True
+            self._fault(FaultClass.C, None, f"bus-off on bus {bname!r} (CAN_ERR_BUSOFF)")
+        elif flags & CAN_ERR_RESTARTED:
+            # The controller is back, but every drive is in an unknown state: stay FAULTED.
+            self.bus_off = False
+            self.counters["bus_restarts"] += 1
+            self.warnings.append(f"cycle {self.cycle_index}: bus {bname!r} restarted; reset() needed")
+        elif flags & CAN_ERR_CRTL:
+            self.counters["error_warnings"] += 1
+
+    def _evaluate(self, now: float) -> None:
+        sft = self.cfg.safety
+        active = self.mode == Mode.ACTIVE or self.mode == Mode.SAFE_STOP
+        max_age = 0.0
+        for i, p in enumerate(self.profiles):
+            a = p.axis
+            st = p.state
+            age = now - st.pos_time
+            fresh = age <= a.feedback_timeout_s
+            self.valid[i] = fresh and not st.jump
+            st.jump = False
+            self.age[i] = age
+            if age > max_age and st.fb_count:
+                max_age = age
+            if not active:
+                continue
+            if not fresh:
+                self._fault(FaultClass.B, a.name, f"feedback stale: age {age * 1e3:.0f} ms > {a.feedback_timeout_s * 1e3:.0f} ms")
+                continue
+            since = self._torque_high_since[i]
+            if now - max(since, st.payload_change_time) > sft.frozen_timeout_s:
+                self._fault(FaultClass.B, a.name, f"frozen feedback: payload unchanged for {sft.frozen_timeout_s * 1e3:.0f} ms "
+                                                  f"while |tau| > {sft.frozen_min_torque_nm} N.m")
+                continue
+            problem = p.drive_fault(now)
+            if problem:
+                self._diag_axes.add(i)
+                self._fault(FaultClass.B, a.name, problem)
+            if self.conditioners[i].saturated_cycles * self.h > sft.saturation_warn_s:
+                self.warnings.append(f"cycle {self.cycle_index}: {a.name} saturated for more than {sft.saturation_warn_s} s")
+                self.conditioners[i].saturated_cycles = 0
+        self.max_age = max_age
+
+    def write(self) -> None:
+        """Safety chain and TX for this cycle, according to the mode."""
+        now = self.clock.now()
+        self._now = now
+        if self.tx_enabled:
+            if self.estop_asserted and not self._estop_done:
+                for p in self.profiles:
+                    p.estop(now)
+                self._estop_done = True
+                self._fault(FaultClass.E, None, "software E-stop asserted")
+                self._pending_disarm = False
+                self._zero_outputs()
+            elif self.mode == Mode.ACTIVE:
+                self._write_active(now)
+            elif self.mode == Mode.SAFE_STOP:
+                self._write_safe_stop(now)
+            elif self.mode == Mode.STARTUP:
+                self._step_startup(now)
+            elif self.mode == Mode.FAULTED:
+                if self._pending_disarm:
+                    for p in self.profiles:
+                        p.disarm(now)
+                    for i in self._diag_axes:
+                        self.profiles[i].request_diagnostics(now)
+                    self._diag_axes.clear()
+                    self._pending_disarm = False
+                    self._zero_outputs()
+                else:
+                    for p in self.profiles:
+                        p.hold_safe(now)
+            if self.tx_enabled and self.mode != Mode.CONFIGURED:
+                self._tail(now)
+        else:
+            self._zero_outputs()
+        self.cycle_index += 1
+
+    def cycle(self) -> None:
+        self.poll()
+        self.write()
+
+    def _zero_outputs(self) -> None:
+        for i in range(len(self.tau_applied)):
+            self.tau_applied[i] = 0.0
+            self.saturated[i] = False
+
+    def _write_active(self, now: float) -> None:
+        for i, t in enumerate(self.tau_cmd):
+            if not math.isfinite(t):
+                self._fault(FaultClass.A, self.cfg.axes[i].name, f"non-finite torque command {t!r} from the FMU")
+        if self.mode != Mode.ACTIVE:
+            self._write_safe_stop(now)
+            return
+        if self._ramp:
+            scale = min(1.0, (now - self._active_since) / self.cfg.safety.ramp_in_s)
+            if scale >= 1.0:
+                self._ramp = False
+        else:
+            scale = 1.0
+        thr = self.cfg.safety.frozen_min_torque_nm
+        for i, p in enumerate(self.profiles):
+            a = p.axis
+            c = self.conditioners[i]
+            c.scale = scale
+            tau_m = c.condition(a.direction * self.tau_cmd[i] / a.gear_ratio, True)
+            p.write(tau_m, now)
+            self._record_applied(i, a, c, tau_m, now, thr)
+
+    def _record_applied(self, i, a, c, tau_m, now, thr) -> None:
+        w = a.direction * tau_m * a.gear_ratio
+        self.tau_applied[i] = w
+        self.saturated[i] = c.saturated
+        if abs(w) > thr:
+            if self._torque_high_since[i] == math.inf:
+                self._torque_high_since[i] = now
+        else:
+            self._torque_high_since[i] = math.inf
+
+    def _write_safe_stop(self, now: float) -> None:
+        sft = self.cfg.safety
+        if sft.safe_stop == "disarm" or now - self._safe_stop_t0 > sft.safe_stop_timeout_s:
+            if sft.safe_stop != "disarm":
+                self.warnings.append(f"cycle {self.cycle_index}: safe stop timed out after {sft.safe_stop_timeout_s} s; disarming")
+            self._finish_safe_stop(now)
+            return
+        still = True
+        for i, p in enumerate(self.profiles):
+            a = p.axis
+            qd = p.state.qd if math.isfinite(p.state.qd) else 0.0
+            if abs(qd) >= sft.standstill_rad_s:
+                still = False
+            tau_w = -sft.damping_nm_per_rad_s * qd if sft.safe_stop == "damping" else 0.0
+            c = self.conditioners[i]
+            tau_m = c.condition(a.direction * tau_w / a.gear_ratio, True)
+            p.write(tau_m, now)
+            self._record_applied(i, a, c, tau_m, now, math.inf)
+        if still:
+            if self._standstill_since == math.inf:
+                self._standstill_since = now
+            if now - self._standstill_since >= sft.standstill_hold_s - 1e-9:
+                self._finish_safe_stop(now)
+        else:
+            self._standstill_since = math.inf
+
+    def _finish_safe_stop(self, now: float) -> None:
+        for p in self.profiles:
+            p.disarm(now)
+        self._zero_outputs()
+        self.mode = Mode.FAULTED
+
+    def _step_startup(self, now: float) -> None:
+        ready = True
+        try:
+            for p in self.profiles:
+                if not p.startup_step(now):
+                    ready = False
+        except StartupError as exc:
+            self.startup_error = str(exc)
+            for p in self.profiles:
+                p.disarm(now)
+            self.faults.append(Fault(self.cycle_index, now, FaultClass.CONFIG, None, str(exc)))
+            self.mode = Mode.FAULTED
+            return
+        if ready:
+            self.mode = Mode.ACTIVE
+            self._active_since = now
+
+    def _tail(self, now: float) -> None:
+        """Once per CANopen bus after every RPDO: SYNC last, master heartbeat when due."""
+        for bname in self._canopen_buses:
+            tx = self._tx[bname]
+            tx(self._sync)
+            if now >= self._next_master_hb:
+                tx(self._master_hb)
+                self._next_master_hb = now + self.cfg.canopen.master_heartbeat_ms / 1000.0 - 1e-9
+
+    # ------------------------------------------------------------------ outputs
+    def strain_value(self, port: str, default: float) -> float:
+        for r in self.readers:
+            if port in r.values:
+                return r.values[port]
+        return default
+
+    def status(self) -> dict[str, Any]:
+        return {"mode": self.mode.name, "faults": [str(f) for f in self.faults], "warnings": list(self.warnings),
+                "startup_error": self.startup_error, "counters": dict(self.counters),
+                "axes": {p.axis.name: {"drive_status": p.state.drive_status, "malformed": p.state.malformed,
+                                       "reset_events": p.state.reset_events, "detail": p.state.detail,
+                                       "feedback_frames": p.state.fb_count, "heartbeats": p.state.hb_count}
+                         for p in self.profiles}}
+
+
+def run_startup(gw: Gateway, advance: Callable[[], None], max_cycles: int = 500) -> None:
+    """Step ``gw`` (and the world via ``advance``) until ACTIVE; raise StartupError if refused."""
+    for _ in range(max_cycles):
+        gw.poll()
+        gw.write()
+        if gw.mode == Mode.ACTIVE:
+            return
+        if gw.mode == Mode.FAULTED:
+            raise StartupError(gw.startup_error or "; ".join(str(f) for f in gw.faults))
+        advance()
+    raise StartupError(f"gateway not ACTIVE after {max_cycles} cycles (mode {gw.mode.name})")
+
+
+__all__ = ["Gateway", "run_startup", "ManualClock", "MonotonicClock"]

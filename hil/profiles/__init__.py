@@ -1,0 +1,1 @@
+"""Drive profiles behind one interface (hil.profiles.base.DriveProfile)."""

@@ -1,0 +1,275 @@
+"""CANopen CiA 402 drive in cyclic synchronous torque mode (hil-can.md 4, 8.4).
+
+``configure`` (blocking, before the loop) uses the ``canopen`` library's SDO
+client: NMT pre-operational, device type 402, CST supported, 0x6076 rated torque
+equal to the configuration, producer heartbeat 0x1017, consumer heartbeat 0x1016
+on the master node, 0x6007 abort-connection option and 0x605A quick stop,
+mode 0x6060 = 10 (read back from 0x6061), and the PDO maps (written in
+pre-operational when ``configure_pdos``, then read back and compared: a map that
+differs is refused, F23). The drive-side watchdogs (consumer heartbeat, RPDO
+event timer, 0x6007) are verified by reading them back.
+
+In the loop nothing blocks (``BaseNode402.state = ...`` would wait up to
+0.8 s): NMT start, then one controlword step per cycle from the statusword
+(0x06 -> 0x07 -> 0x0F; fault reset is a 0x80 edge, only on an explicit
+activate/reset); RPDO1 (controlword, target torque in per mille of 0x6076) per
+cycle; the gateway sends SYNC last and the master heartbeat from the loop.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import can
+
+from hil import cia402_od as cod
+from hil.config import AxisConfig, GatewayConfig
+from hil.profiles.base import TWO_PI, DriveProfile
+
+
+class Cia402Profile(DriveProfile):
+    profile = "cia402"
+
+    def __init__(self, axis: AxisConfig, cfg: GatewayConfig, tx: Callable[[can.Message], bool], shared: dict[str, Any]):
+        super().__init__(axis, cfg, tx)
+        n = axis.node_id
+        self.node = n
+        c = axis.cia402
+        self.rpdo_msg = can.Message(arbitration_id=0x200 + n, data=bytearray(4), is_extended_id=False)
+        self.nmt_start = can.Message(arbitration_id=0x000, data=bytes([0x01, n]), is_extended_id=False)
+        self._k_pos = axis.direction * TWO_PI / (c.counts_per_rev * axis.gear_ratio)
+        self._k_trq = 1e6 / c.rated_torque_mnm        # N.m -> per mille
+        self._max_pm = min(c.max_torque_permille, 32767)
+        self.statusword = 0
+        self.sw_name = "unknown"
+        self.nmt_state = -1
+        self.cw = 0
+        self.phase = "idle"
+        self._t0 = 0.0
+        self._allow_fault_reset = False
+        self._last_cw_sent = 0
+
+    def rx_ids(self) -> set[int]:
+        n = self.node
+        return {0x180 + n, 0x280 + n, 0x80 + n, 0x700 + n}
+
+    # -- decode ------------------------------------------------------------------
+    def on_frame(self, msg: can.Message, now: float) -> None:
+        st = self.state
+        cid = msg.arbitration_id - self.node
+        data = msg.data
+        if cid == 0x180:
+            if len(data) != cod.TPDO1.size:
+                st.malformed += 1
+                return
+            sw, counts = cod.TPDO1.unpack_from(data)
+            self._set_sw(sw)
+            q = self._k_pos * counts
+            qd = st.qd if math.isfinite(st.qd) else 0.0
+            st.update_position(q, qd, float(counts), st.last_raw_vel, now, self.jump_rad)
+        elif cid == 0x280:
+            if len(data) != cod.TPDO2.size:
+                st.malformed += 1
+                return
+            vel, _trq = cod.TPDO2.unpack_from(data)
+            st.qd = self._k_pos * vel
+            if vel != st.last_raw_vel:
+                st.payload_change_time = now
+            st.last_raw_vel = vel
+        elif cid == 0x80:
+            if len(data) < 3:
+                st.malformed += 1
+                return
+            code = data[0] | data[1] << 8
+            if code:
+                st.emcy_code, st.emcy_time = code, now
+                st.detail = f"EMCY 0x{code:04X} ({cod.emcy_name(code)}), error register 0x{data[2]:02X}"
+        elif cid == 0x700:
+            if len(data) < 1:
+                st.malformed += 1
+                return
+            state = data[0] & 0x7F
+            if state == 0x00:
+                st.boot_seen = True
+                st.reset_events += 1
+            self.nmt_state = state
+            st.hb_time = now
+            st.hb_count += 1
+
+    def _set_sw(self, sw: int) -> None:
+        self.statusword = sw
+        self.sw_name = cod.sw_state(sw)
+        self.state.drive_status = self.sw_name
+        self.state.drive_ready = self.sw_name == "OPERATION ENABLED"
+
+    # -- blocking start-up over SDO -----------------------------------------------
+    def configure(self, network: Any) -> None:
+        import canopen
+        c = self.axis.cia402
+        node = canopen.RemoteNode(self.node, cod.minimal_od(self.node))
+        network.add_node(node)
+        node.sdo.RESPONSE_TIMEOUT = 0.5
+        node.nmt.send_command(0x80)     # pre-operational: SDO yes, PDO no
+
+        def entry(index: int, sub: int):
+            obj = node.sdo[index]
+            return obj if isinstance(obj, canopen.sdo.SdoVariable) else obj[sub]
+
+        def read(index: int, sub: int = 0) -> int:
+            try:
+                return entry(index, sub).raw
+            except Exception as exc:  # noqa: BLE001 - SdoAbortedError / SdoCommunicationError
+                self.fail(f"SDO read 0x{index:04X}:{sub:02X} failed: {exc}")
+
+        def write(index: int, sub: int, value: int) -> None:
+            try:
+                entry(index, sub).raw = value
+            except Exception as exc:  # noqa: BLE001
+                self.fail(f"SDO write 0x{index:04X}:{sub:02X} = {value} failed: {exc}")
+
+        def write_verify(index: int, sub: int, value: int, what: str) -> None:
+            write(index, sub, value)
+            got = read(index, sub)
+            if got != value:
+                self.fail(f"{what} (0x{index:04X}:{sub:02X}) reads back {got}, wrote {value}")
+
+        dtype = read(0x1000)
+        if dtype & 0xFFFF != 0x192:
+            self.fail(f"device type 0x{dtype:08X} is not a CiA 402 drive")
+        if not read(0x6502) & cod.SUPPORTED_CST:
+            self.fail("cyclic synchronous torque (CST, mode 10) not in 0x6502 supported modes")
+        rated = read(0x6076)
+        if rated != c.rated_torque_mnm:
+            self.fail(f"0x6076 motor rated torque is {rated} mN.m on the drive, configured rated_torque_mnm = {c.rated_torque_mnm}")
+        write_verify(0x6072, 0, self._max_pm, "max torque")
+        write_verify(0x1017, 0, c.producer_heartbeat_ms, "producer heartbeat")
+        m = self.cfg.canopen.master_node_id
+        if c.consumer_heartbeat_ms is not None:
+            write_verify(0x1016, 1, (m << 16) | c.consumer_heartbeat_ms, "consumer heartbeat (drive watchdog)")
+        write_verify(0x6007, 0, c.abort_connection_option, "abort connection option")
+        write_verify(0x605A, 0, c.quick_stop_option, "quick stop option")
+        write(0x6060, 0, cod.MODE_CST)
+        if read(0x6061) != cod.MODE_CST:
+            self.fail(f"mode display 0x6061 = {read(0x6061)} after selecting CST (10)")
+        n = self.node
+        wanted = [(0x1400, 0x1600, 0x200 + n, cod.RPDO1_MAP, c.rpdo_event_timer_ms),
+                  (0x1800, 0x1A00, 0x180 + n, cod.TPDO1_MAP, None),
+                  (0x1801, 0x1A01, 0x280 + n, cod.TPDO2_MAP, None)]
+        if c.configure_pdos:
+            for comm, mapping, cob, entries, timer in wanted:
+                # CiA 301 remap sequence: invalidate, sub0 = 0, entries, sub0 = n, validate.
+                write(comm, 1, cob | 0x80000000)
+                write(comm, 2, 1)
+                if timer is not None:
+                    write(comm, 5, timer)
+                write(mapping, 0, 0)
+                for i, e in enumerate(entries, start=1):
+                    write(mapping, i, e)
+                write(mapping, 0, len(entries))
+                write(comm, 1, cob)
+        for comm, mapping, cob, entries, timer in wanted:
+            name = {0x1400: "RPDO1", 0x1800: "TPDO1", 0x1801: "TPDO2"}[comm]
+            got_cob = read(comm, 1)
+            if got_cob != cob:
+                self.fail(f"{name} COB-ID 0x{got_cob:08X}, expected 0x{cob:03X} (enabled)")
+            if read(comm, 2) != 1:
+                self.fail(f"{name} transmission type {read(comm, 2)}, expected 1 (every SYNC)")
+            count = read(mapping, 0)
+            got = tuple(read(mapping, i) for i in range(1, count + 1))
+            if got != tuple(entries):
+                self.fail(f"PDO map differs: {name} maps [{', '.join(f'0x{e:08X}' for e in got)}], "
+                          f"expected [{', '.join(f'0x{e:08X}' for e in entries)}]")
+            if timer is not None and read(comm, 5) != timer:
+                self.fail(f"{name} event timer {read(comm, 5)} ms, configured {timer} ms (drive watchdog)")
+        network.nodes.pop(self.node, None)
+
+    # -- loop-side stepper ----------------------------------------------------------
+    def startup_begin(self, now: float, verify: bool) -> None:
+        self.phase = "nmt"
+        self._t0 = now
+        self._allow_fault_reset = True
+        self.state.boot_seen = False
+        self.state.emcy_code = 0
+        self.state.detail = ""
+        self.state.drive_ready = False
+
+    def _send_rpdo(self, cw: int, permille: int) -> None:
+        cod.RPDO1.pack_into(self.rpdo_msg.data, 0, cw, permille)
+        self._last_cw_sent = cw
+        self.tx(self.rpdo_msg)
+
+    def startup_step(self, now: float) -> bool:
+        c = self.axis.cia402
+        el = now - self._t0
+        if self.phase == "nmt":
+            self.tx(self.nmt_start)
+            self.phase, self._t0 = "nmt_wait", now
+            self._send_rpdo(cod.CW_DISABLE_VOLTAGE, 0)
+            return False
+        if self.phase == "nmt_wait":
+            self._send_rpdo(cod.CW_DISABLE_VOLTAGE, 0)
+            if self.nmt_state == 0x05 and self.state.hb_time > self._t0:
+                self.phase, self._t0 = "enable", now
+            elif el > c.step_timeout_s + c.producer_heartbeat_ms / 1000:
+                self.fail(f"no heartbeat reporting OPERATIONAL within {el * 1e3:.0f} ms of NMT start "
+                          f"(NMT state {cod.NMT_STATES.get(self.nmt_state, self.nmt_state)})")
+            return False
+        if self.phase == "enable":
+            name = self.sw_name
+            if name == "OPERATION ENABLED":
+                self._send_rpdo(cod.CW_ENABLE, 0)
+                self.phase = "armed"
+                self.armed_once = True
+                return True
+            if name == "FAULT":
+                if not self._allow_fault_reset:
+                    self.fail("drive in FAULT")
+                cw = cod.CW_FAULT_RESET if self._last_cw_sent != cod.CW_FAULT_RESET else cod.CW_DISABLE_VOLTAGE
+            elif name == "SWITCH ON DISABLED":
+                cw = cod.CW_SHUTDOWN
+            elif name == "READY TO SWITCH ON":
+                cw = cod.CW_SWITCH_ON
+            elif name == "SWITCHED ON":
+                cw = cod.CW_ENABLE
+            else:
+                cw = cod.CW_DISABLE_VOLTAGE
+            self._send_rpdo(cw, 0)
+            if el > 4 * c.step_timeout_s:
+                self.fail(f"402 state machine stuck in {name} (statusword 0x{self.statusword:04X}, "
+                          f"{self.state.detail or 'no EMCY'})")
+            return False
+        return self.phase == "armed"
+
+    # -- per cycle ----------------------------------------------------------------------
+    def write(self, tau_motor: float, now: float) -> None:
+        pm = round(tau_motor * self._k_trq) if math.isfinite(tau_motor) else 0
+        if pm > self._max_pm:
+            pm = self._max_pm
+        elif pm < -self._max_pm:
+            pm = -self._max_pm
+        self._send_rpdo(cod.CW_ENABLE, pm)
+
+    def estop(self, now: float) -> None:
+        self._send_rpdo(cod.CW_QUICK_STOP, 0)
+
+    def disarm(self, now: float) -> None:
+        # Quick stop: the drive brakes on its own ramp (0x605A) before disabling.
+        self._send_rpdo(cod.CW_QUICK_STOP, 0)
+
+    def hold_safe(self, now: float) -> None:
+        self._send_rpdo(cod.CW_QUICK_STOP, 0)
+
+    def drive_fault(self, now: float) -> str | None:
+        st = self.state
+        lost = self.heartbeat_lost(now)
+        if lost:
+            return lost
+        if st.boot_seen:
+            return "drive reset (NMT boot-up seen)"
+        if st.emcy_code:
+            return f"{st.detail}; drive state {self.sw_name}"
+        if self.nmt_state != 0x05:
+            return f"NMT state {cod.NMT_STATES.get(self.nmt_state, self.nmt_state)}, expected OPERATIONAL"
+        if self.sw_name != "OPERATION ENABLED":
+            return f"drive state {self.sw_name} (statusword 0x{self.statusword:04X})"
+        return None

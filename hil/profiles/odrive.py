@@ -1,0 +1,237 @@
+"""ODrive CANSimple (firmware 0.6) in torque mode (hil-can.md 3, 8.4).
+
+Start-up, stepped from the loop:
+1. observe: Heartbeat and Encoder_Estimates must both arrive at their
+   configured periods (encoder period 0 or heartbeat off is refused, F23; a
+   heartbeat rate about twice the expected one means two nodes share the id, F15);
+2. watchdog check, once per gateway life: ``sdo`` reads enable_watchdog and
+   watchdog_timeout through RxSdo/TxSdo; ``probe`` arms the axis at zero torque,
+   withholds setpoints and expects WATCHDOG_TIMER_EXPIRED within 1.5 x the
+   configured timeout plus a heartbeat (F23 "watchdog disabled");
+3. arm: Clear_Errors -> Set_Controller_Mode(TORQUE, PASSTHROUGH) ->
+   Set_Input_Torque(0) -> Set_Axis_State(CLOSED_LOOP) -> wait for a Heartbeat
+   with Axis_State == 8 and no error (hil-can.md 3.4).
+Setpoints are sent from the loop every cycle; there is no independent poller
+(it would feed the watchdog on 0.5 firmware, F1).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import can
+
+from hil import odrive_codec as oc
+from hil.config import AxisConfig, GatewayConfig
+from hil.profiles.base import TWO_PI, DriveProfile
+
+AXIS_STATE_NAMES = {0: "UNDEFINED", 1: "IDLE", 2: "STARTUP_SEQUENCE", 8: "CLOSED_LOOP_CONTROL"}
+
+
+class OdriveProfile(DriveProfile):
+    profile = "odrive_cansimple"
+
+    def __init__(self, axis: AxisConfig, cfg: GatewayConfig, tx: Callable[[can.Message], bool], shared: dict[str, Any]):
+        super().__init__(axis, cfg, tx)
+        if "odrive_codec" not in shared:
+            shared["odrive_codec"] = oc.OdriveCodec()
+        self.codec: oc.OdriveCodec = shared["odrive_codec"]
+        n = axis.node_id
+        self.node = n
+        self._ids = {oc.frame_id(n, c) for c in (oc.HEARTBEAT, oc.GET_ERROR, oc.TX_SDO, oc.ENCODER_ESTIMATES, oc.GET_TORQUES)}
+        self.torque_msg = can.Message(arbitration_id=oc.frame_id(n, oc.SET_INPUT_TORQUE), data=bytearray(8),
+                                      is_extended_id=False)
+        self._k_pos = axis.direction * TWO_PI / axis.gear_ratio   # turns (motor) -> rad (wheel)
+        self.hb_axis_state = 0
+        self.hb_axis_error = 0
+        self.procedure_result = 0
+        self.sdo_replies: dict[int, int] = {}
+        self.watchdog_verified = False
+        self.phase = "idle"
+        self._t0 = 0.0
+        self._hb0 = self._fb0 = 0
+        self._last_hb_state_time = -math.inf
+
+    def rx_ids(self) -> set[int]:
+        return set(self._ids)
+
+    # -- decode ------------------------------------------------------------------
+    def on_frame(self, msg: can.Message, now: float) -> None:
+        st = self.state
+        cmd = msg.arbitration_id & 0x1F
+        data = msg.data
+        if msg.is_remote_frame:
+            return
+        if cmd == oc.ENCODER_ESTIMATES:
+            if len(data) < 8:
+                st.malformed += 1
+                return
+            pos, vel = oc.ENCODER_STRUCT.unpack_from(data)
+            if not (math.isfinite(pos) and math.isfinite(vel)):
+                st.malformed += 1
+                return
+            st.update_position(self._k_pos * pos, self._k_pos * vel, pos, vel, now, self.jump_rad)
+        elif cmd == oc.HEARTBEAT:
+            if len(data) < 7:
+                st.malformed += 1
+                return
+            err, state, proc, _flags = oc.HEARTBEAT_STRUCT.unpack_from(data)
+            self.hb_axis_error, self.hb_axis_state, self.procedure_result = err, state, proc
+            st.hb_time = now
+            st.hb_count += 1
+            st.drive_errors = err
+            st.drive_ready = state == oc.AXIS_STATE_CLOSED_LOOP and err == 0
+            st.drive_status = AXIS_STATE_NAMES.get(state, str(state))
+        elif cmd == oc.GET_ERROR:
+            if len(data) < 8:
+                st.malformed += 1
+                return
+            active, reason = oc.ERROR_STRUCT.unpack_from(data)
+            st.detail = (f"Active_Errors=0x{active:08X} {oc.decode_error_bits(active)}; "
+                         f"Disarm_Reason=0x{reason:08X} {oc.decode_error_bits(reason)}")
+        elif cmd == oc.TX_SDO:
+            if len(data) < 8:
+                st.malformed += 1
+                return
+            _, values = self.codec.decode(msg.arbitration_id, data)
+            self.sdo_replies[int(values["Endpoint_ID"])] = int(values["Value"])
+
+    # -- commands ----------------------------------------------------------------
+    def _send(self, cmd: int, values: dict | None = None, remote: bool = False) -> bool:
+        if remote:
+            m = can.Message(arbitration_id=oc.frame_id(self.node, cmd), is_remote_frame=True, dlc=8, is_extended_id=False)
+        else:
+            data = self.codec.encode(cmd, values or {})
+            m = can.Message(arbitration_id=oc.frame_id(self.node, cmd), data=data, dlc=len(data), is_extended_id=False)
+        return self.tx(m)
+
+    def write(self, tau_motor: float, now: float) -> None:
+        # The conditioner guarantees finiteness; this guards the encoder anyway (F10).
+        if not math.isfinite(tau_motor):
+            tau_motor = 0.0
+        oc.TORQUE_STRUCT.pack_into(self.torque_msg.data, 0, tau_motor)
+        self.tx(self.torque_msg)
+
+    def estop(self, now: float) -> None:
+        self._send(oc.ESTOP)
+
+    def disarm(self, now: float) -> None:
+        self._send(oc.SET_AXIS_STATE, {"Axis_Requested_State": oc.AXIS_STATE_IDLE})
+
+    def request_diagnostics(self, now: float) -> None:
+        self._send(oc.GET_ERROR, remote=True)
+
+    def _arm_commands(self) -> None:
+        self._send(oc.CLEAR_ERRORS, {"Identify": 0})
+        self._send(oc.SET_CONTROLLER_MODE, {"Control_Mode": oc.CONTROL_MODE_TORQUE, "Input_Mode": oc.INPUT_MODE_PASSTHROUGH})
+        self.write(0.0, 0.0)
+        self._send(oc.SET_AXIS_STATE, {"Axis_Requested_State": oc.AXIS_STATE_CLOSED_LOOP})
+
+    # -- start-up stepper ----------------------------------------------------
+    def startup_begin(self, now: float, verify: bool) -> None:
+        self.phase = "observe" if verify else "arm_send"
+        self._t0 = now
+        self._hb0, self._fb0 = self.state.hb_count, self.state.fb_count
+        self.state.drive_ready = False
+
+    def _observe_window(self) -> float:
+        o = self.axis.odrive
+        return max(3.5 * o.expect_heartbeat_ms, 5 * o.expect_encoder_ms) / 1000.0
+
+    def startup_step(self, now: float) -> bool:
+        o = self.axis.odrive
+        st = self.state
+        el = now - self._t0
+        if self.phase == "observe":
+            window = self._observe_window()
+            if el < window:
+                return False
+            n_hb, n_fb = st.hb_count - self._hb0, st.fb_count - self._fb0
+            exp_hb = window / (o.expect_heartbeat_ms / 1000)
+            exp_fb = window / (o.expect_encoder_ms / 1000)
+            if n_hb == 0:
+                self.fail(f"no Heartbeat in {window:.2f} s (heartbeat disabled, wrong node id or bitrate?)")
+            if n_fb == 0:
+                self.fail(f"no Encoder_Estimates in {window:.2f} s: encoder_msg_rate_ms is 0 or the encoder is off; "
+                          f"set it to {o.expect_encoder_ms:g} ms")
+            if n_hb > 1.6 * exp_hb + 1:
+                self.fail(f"{n_hb} heartbeats in {window:.2f} s, expected about {exp_hb:.0f}: two nodes share node id {self.node}")
+            if n_fb < 0.6 * exp_fb:
+                self.fail(f"Encoder_Estimates period about {1e3 * window / n_fb:.0f} ms, configured {o.expect_encoder_ms:g} ms")
+            if n_hb < 0.6 * exp_hb - 1:
+                self.fail(f"Heartbeat period about {1e3 * window / n_hb:.0f} ms, configured {o.expect_heartbeat_ms:g} ms")
+            if self.watchdog_verified:
+                self.phase = "arm_send"
+            elif o.watchdog_check == "sdo":
+                self.phase = "sdo_send"
+            else:
+                self.phase = "probe_send"
+            self._t0 = now
+            return False
+        if self.phase == "sdo_send":
+            self.sdo_replies.clear()
+            for ep in (o.enable_watchdog_endpoint, o.watchdog_timeout_endpoint):
+                self._send(oc.RX_SDO, {"Opcode": oc.SDO_READ, "Endpoint_ID": ep, "Reserved": 0, "Value": 0})
+            self.phase = "sdo_wait"
+            return False
+        if self.phase == "sdo_wait":
+            en = self.sdo_replies.get(o.enable_watchdog_endpoint)
+            to = self.sdo_replies.get(o.watchdog_timeout_endpoint)
+            if en is not None and to is not None:
+                timeout = oc.struct.unpack("<f", oc.struct.pack("<I", to))[0]
+                if en != 1:
+                    self.fail("axis.config.enable_watchdog is False on the drive: enable it (drive-side watchdog is mandatory)")
+                if abs(timeout - o.watchdog_timeout_s) > 1e-3:
+                    self.fail(f"drive watchdog_timeout = {timeout:g} s, configured {o.watchdog_timeout_s:g} s")
+                self.watchdog_verified = True
+                self.phase, self._t0 = "arm_send", now
+            elif el > o.arm_timeout_s:
+                self.fail("no TxSdo reply to the watchdog endpoint reads (wrong endpoint ids for this firmware?)")
+            return False
+        if self.phase == "probe_send":
+            self._arm_commands()
+            self.phase, self._t0 = "probe_wait", now
+            return False
+        if self.phase == "probe_wait":
+            budget = 1.5 * o.watchdog_timeout_s + 1.5 * o.expect_heartbeat_ms / 1000
+            if st.hb_time > self._t0 and self.hb_axis_error & oc.WATCHDOG_TIMER_EXPIRED:
+                self.watchdog_verified = True
+                self.phase, self._t0 = "arm_send", now
+            elif el > budget:
+                self.disarm(now)
+                if self.hb_axis_state == oc.AXIS_STATE_CLOSED_LOOP:
+                    self.fail(f"drive watchdog did not expire {budget * 1e3:.0f} ms after the last setpoint: "
+                              f"enable axis.config.enable_watchdog with watchdog_timeout = {o.watchdog_timeout_s:g} s")
+                self.fail(f"axis never entered CLOSED_LOOP_CONTROL during the watchdog probe "
+                          f"(Axis_Error=0x{self.hb_axis_error:08X} {oc.decode_error_bits(self.hb_axis_error)}, "
+                          f"Procedure_Result={self.procedure_result})")
+            return False
+        if self.phase == "arm_send":
+            self._arm_commands()
+            self.phase, self._t0 = "arm_wait", now
+            return False
+        if self.phase == "arm_wait":
+            self.write(0.0, now)      # keeps the watchdog fed while the axis arms
+            if st.hb_time > self._t0 and self.hb_axis_state == oc.AXIS_STATE_CLOSED_LOOP and self.hb_axis_error == 0:
+                self.phase = "armed"
+                self.armed_once = True
+                return True
+            if el > o.arm_timeout_s:
+                self.disarm(now)
+                self.fail(f"no Heartbeat with CLOSED_LOOP_CONTROL within {o.arm_timeout_s:g} s "
+                          f"(Axis_State={self.hb_axis_state}, Axis_Error=0x{self.hb_axis_error:08X} "
+                          f"{oc.decode_error_bits(self.hb_axis_error)}, Procedure_Result={self.procedure_result})")
+            return False
+        return self.phase == "armed"
+
+    # -- health --------------------------------------------------------------------
+    def drive_fault(self, now: float) -> str | None:
+        lost = self.heartbeat_lost(now)
+        if lost:
+            return lost
+        if self.hb_axis_error:
+            return (f"drive error Axis_Error=0x{self.hb_axis_error:08X} {oc.decode_error_bits(self.hb_axis_error)} "
+                    f"(Axis_State={AXIS_STATE_NAMES.get(self.hb_axis_state, self.hb_axis_state)})")
+        if self.hb_axis_state != oc.AXIS_STATE_CLOSED_LOOP:
+            return f"drive not armed: Axis_State={AXIS_STATE_NAMES.get(self.hb_axis_state, self.hb_axis_state)} (drive reset or disarm)"
+        return None
