@@ -50,7 +50,7 @@ TOP_KEYS = ("name", "description", "extends", "start_time", "step_size", "stop_t
             "algorithm", "seed", "outputs", "let", "instances", "connections",
             "disconnect", "metrics")
 INSTANCE_KEYS = ("fmu", "parameters", "decimation", "description")
-CONNECTION_KEYS = ("from", "to", "map", "vars", "pairs", "description")
+CONNECTION_KEYS = ("from", "to", "map", "vars", "pairs", "delay", "description")
 #: Top-level values an expression may use (besides ``let`` names).
 TOP_SYMBOLS = ("start_time", "step_size", "stop_time", "seed")
 SETTABLE_TOP = ("name", "description", "start_time", "step_size", "stop_time", "algorithm", "seed")
@@ -74,12 +74,17 @@ class InstanceSpec:
 
 @dataclass(frozen=True)
 class Connection:
-    """``src.src_var`` (an output) feeds ``dst.dst_var`` (an input)."""
+    """``src.src_var`` (an output) feeds ``dst.dst_var`` (an input).
+
+    ``delay``: the destination reads the value the source published at the
+    start of the tick (t_k), whatever the stepping order: a one-step transport
+    delay, as every connection has under Jacobi (orchestrator/master.py)."""
 
     src: str
     src_var: str
     dst: str
     dst_var: str
+    delay: bool = False
 
     @property
     def source(self) -> str:
@@ -691,9 +696,16 @@ def _expand_connection(entry: Any, i: int, layer: _Layer, out: _Collector) -> li
                       _keypath(path, "pairs"), 'e.g. pairs = [["ekf_x", "n_x"], ["ekf_y", "n_y"]]')
             continue
         pairs.append((pair[0], pair[1], pair[0]))
+    delay = entry.get("delay", False)
+    if not isinstance(delay, bool):
+        out.error(f"delay must be true or false, got {delay!r}", loc("delay"), _keypath(path, "delay"),
+                  "delay = true: the destination reads the source's value of the previous "
+                  "communication point (a one-step transport delay)")
+        delay = False
     feeds = []
     for a, b, needle in pairs:
-        conn = Connection(src[0], _join(src[1], a) if compact else a, dst[0], _join(dst[1], b) if compact else b)
+        conn = Connection(src[0], _join(src[1], a) if compact else a, dst[0], _join(dst[1], b) if compact else b,
+                          delay)
         feeds.append(_Feed(conn, loc(needle), layer.depth, key))
     return feeds
 
@@ -1102,7 +1114,8 @@ def resolved_dict(scenario: Scenario) -> dict:
             name: {"fmu": str(spec.fmu), "decimation": spec.decimation, "parameters": dict(spec.parameters)}
             for name, spec in scenario.instances.items()
         },
-        "connections": [{"from": c.source, "to": c.target} for c in scenario.connections],
+        "connections": [{"from": c.source, "to": c.target, **({"delay": True} if c.delay else {})}
+                        for c in scenario.connections],
         "outputs": list(scenario.outputs) if scenario.outputs is not None else None,
         "metrics": dict(scenario.metrics) if scenario.metrics is not None else None,
     }

@@ -34,6 +34,12 @@ Jacobi (``algorithm="jacobi"``)
     step). This is libcosim's fixed-step algorithm; algebraic loops are
     allowed (the delay breaks them). The stepping order is irrelevant.
 
+Delayed connections (``delay = true`` in the scenario)
+    read the value the source published at t_k, the start of the tick, in
+    either algorithm and whatever the order (a one-step transport delay, e.g.
+    a network exchange between two axle computers). They put no constraint on
+    the Gauss-Seidel order and break algebraic loops.
+
 Gauss-Seidel (``algorithm="gauss-seidel"``, default)
     Instances step one after the other in `order`; each sets its inputs from
     the latest published outputs, so an instance placed after its source uses
@@ -231,6 +237,8 @@ class Master:
         preds: dict[str, set[str]] = {n: set() for n in names}
         hard: dict[str, dict[str, tuple[str, str, str]]] = {n: {} for n in names}
         for c in self.scenario.connections:
+            if c.delay:
+                continue   # reads the t_k value whatever the order: no constraint
             dst = self.slaves[c.dst]
             through = [o for o in sorted(connected_out[c.dst]) if c.dst_var in dst.depends(o)]
             if through:
@@ -306,7 +314,13 @@ class Master:
         for n in names:
             extra_lo[n] = lo
             lo += len(extras[n])
-        self.bus = np.zeros(max(lo, 1))
+        # store = [bus | held]: `held` is the bus as it was at the start of the tick,
+        # read by delayed connections (Connection.delay)
+        size = max(lo, 1)
+        self._store = np.zeros(2 * size)
+        self.bus = self._store[:size]
+        self._held = self._store[size:]
+        self._any_delay = any(c.delay for c in self.scenario.connections)
         self._zeros = np.zeros(self._n_checked)
         self._checked = self.bus[: self._n_checked]
         self.index: dict[str, int] = {}
@@ -317,7 +331,7 @@ class Master:
                 self.index[f"{n}.{v}"] = extra_lo[n] + i
         ins: dict[str, list[tuple[str, int]]] = {n: [] for n in names}
         for c in self.scenario.connections:
-            ins[c.dst].append((c.dst_var, self.index[f"{c.src}.{c.src_var}"]))
+            ins[c.dst].append((c.dst_var, self.index[f"{c.src}.{c.src_var}"] + (size if c.delay else 0)))
         self._insts: dict[str, _Inst] = {}
         for n in names:
             self._insts[n] = _Inst(
@@ -400,13 +414,15 @@ class Master:
 
     def _exchange_in(self, it: _Inst) -> None:
         if len(it.inputs):
-            np.take(self.bus, it.in_src, out=it.in_buf)
+            if self._any_delay:   # initialization: no earlier point, delayed inputs see the current values
+                self._held[:] = self.bus
+            np.take(self._store, it.in_src, out=it.in_buf)
             self._guard(it, it.push, "set inputs", self.time)
 
     # -- the tick ---------------------------------------------------------------------------
     def _step_op(self, it: _Inst, ticks: int) -> Callable[[int], None]:
         """Step `it` over `ticks` base ticks from tick j: doStep(t_j, t_{j+ticks} - t_j)."""
-        bus, src, buf, push = self.bus, it.in_src, it.in_buf, it.push
+        bus, src, buf, push = self._store, it.in_src, it.in_buf, it.push
         step = it.slave.step_function() if isinstance(it.slave, FmuSlave) else it.slave.do_step
         take, pc = np.take, _time.perf_counter
         has_in = len(it.inputs) > 0
@@ -509,6 +525,8 @@ class Master:
         if not self._initialized:
             raise MasterError("Master.step() before initialize()")
         j = self.tick
+        if self._any_delay:
+            self._held[:] = self.bus
         for op in self._ops(j):
             op(j)
         self.tick = j + 1
@@ -528,7 +546,10 @@ class Master:
         checked, zeros, isfinite = self._checked, self._zeros, math.isfinite
         pattern, period, regular_end, n_ticks = self._pattern, self._period, self._regular_end, self.n_ticks
         j = self.tick
+        bus, held, any_delay = self.bus, self._held, self._any_delay
         while j < end:
+            if any_delay:
+                held[:] = bus
             ops = pattern[j % period] if j < regular_end or j >= n_ticks else self._ops_for(j, n_ticks)
             for op in ops:
                 op(j)

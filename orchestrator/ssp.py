@@ -11,7 +11,8 @@ Export (`export_ssp`) writes, as a ``.ssp`` ZIP or as a directory:
   DefaultExperiment and ``osp:StepSizeHint`` per decimated component, read
   by libcosim (type ``com.opensimulationplatform``), plus our own
   ``org.cfmmr.scenario`` annotation (algorithm, exact base step, decimations,
-  outputs, metrics, seed) so that `read_ssp` restores the scenario exactly;
+  outputs, metrics, seed, delayed connections) so that `read_ssp` restores
+  the scenario exactly;
 - ``resources/<instance>.ssv``: each instance's parameter values (and
   constants of unconnected inputs), bound by an ``ssd:ParameterBinding``;
 - ``resources/*.fmu``: the FMUs.
@@ -228,6 +229,8 @@ def build_package(scenario: "Scenario", directory: Path, *, link_fmus: bool = Fa
         "metrics": scenario.metrics,
         "seed": scenario.seed,
         "source": str(getattr(scenario, "source", "")),
+        # one-step transport delays (Connection.delay), which SSP 1.0 cannot express
+        "delayed": [str(c) for c in scenario.connections if c.delay],
     }
     top = ET.SubElement(ssd, f"{{{NS['ssd']}}}Annotations")
     a = ET.SubElement(top, f"{{{NS['ssc']}}}Annotation", {"type": CFMMR_TYPE})
@@ -415,6 +418,7 @@ def read_ssp(source: str | Path, *, overrides: Sequence[str] = (), stop_time: fl
         instances[name] = InstanceSpec(name=name, fmu=fmu, parameters=params, decimation=int(dec))
 
     connections: list[Connection] = []
+    delayed = set(meta.get("delayed", []))
     conns = system.find(_q("ssd", "Connections"))
     for i, c in enumerate(conns if conns is not None else []):
         a, b = c.get("startElement"), c.get("endElement")
@@ -433,7 +437,9 @@ def read_ssp(source: str | Path, *, overrides: Sequence[str] = (), stop_time: fl
                                        c.find(_q("ssc", "EnumerationMappingTransformation")))):
             err(f"connection {text}: mapping transformations are not supported", f"connections[{i}]")
             continue
-        connections.append(Connection(a, c.get("startConnector"), b, c.get("endConnector")))
+        conn = Connection(a, c.get("startConnector"), b, c.get("endConnector"))
+        connections.append(Connection(conn.src, conn.src_var, conn.dst, conn.dst_var,
+                                      str(conn) in delayed))
 
     top: dict[str, Any] = {}
     for text in overrides:

@@ -443,6 +443,8 @@ def algebraic_loops(scenario: "Scenario", mds: Mapping[str, Any],
     inputs_used: dict[str, set[str]] = {}
     for i in indices:
         c = scenario.connections[i]
+        if c.delay:
+            continue   # a delayed connection carries t_k values: it breaks any loop
         graph.setdefault(c.source, []).append(c.target)
         edge_conn[(c.source, c.target)] = i
         inputs_used.setdefault(c.dst, set()).add(c.dst_var)

@@ -226,6 +226,30 @@ def test_compact_forms_expand_with_prefixes(work):
     assert [s.locate(f"connections[{i}]").line for i in range(3)] == [4, 5, 6]
 
 
+def test_delay_is_a_boolean_of_the_connection_entry(work):
+    write(work / "d.toml", """
+        step_size = 0.01
+        stop_time = 1.0
+        [instances.G]
+        fmu = "fmus/Gain.fmu"
+        [instances.I]
+        fmu = "fmus/Integrator.fmu"
+
+        [[connections]]
+        from = "I"
+        to = "G"
+        pairs = [["y", "u"]]
+        delay = "yes"
+    """)
+    with pytest.raises(ScenarioError) as info:
+        load("d.toml")
+    [error] = info.value.errors
+    assert error.message == "delay must be true or false, got 'yes'" and error.line == 12
+    write(work / "d.toml", (work / "d.toml").read_text().replace('"yes"', "true"))
+    [c] = load("d.toml").connections
+    assert (str(c), c.delay) == ("I.y -> G.u", True)
+
+
 def test_dotted_map_keys_are_structured_names():
     """map = { axle1.x_r = "x_r" } (unquoted, dotted) is a nested TOML table:
     it means the same as { "axle1.x_r" = "x_r" }."""
@@ -267,6 +291,9 @@ def test_base_has_the_full_wiring_of_the_proposed_architecture():
     assert s.stop_time == DEFAULT.task.stop_time == 60.0
     assert s.algorithm == "gauss-seidel" and s.metrics == {"kind": "cfmmr"}
     assert [s.instances[n].parameters["axle"] for n in ("D1", "D2", "S1", "S2")] == [1, 2, 1, 2]
+    # the S <-> S exchange, and only it, carries the neighbour's previous-step estimate
+    assert {str(c) for c in s.connections if c.delay} == \
+        {f"S{i}.ekf_{e} -> S{3 - i}.n_{e}" for i in (1, 2) for e in EKF}
 
 
 @pytest.mark.parametrize("phi0", [None, 0.5, -2.0])

@@ -52,6 +52,31 @@ def test_gauss_seidel_vs_jacobi_one_step_delay():
     np.testing.assert_allclose(jac[1:, 1], gs[:-1, 1], rtol=0, atol=1e-14)
 
 
+def test_a_delayed_connection_reads_the_start_of_tick_value_in_either_algorithm():
+    """A ~> B (delay = true): B integrates y_A(t_k) even though Gauss-Seidel steps A
+    first, so y_B(t_n) = h^2 n (n - 1) / 2, the Jacobi closed form, in both algorithms."""
+    h, n = 0.01, 20
+    sc = cfmu.scenario({"A": ("Integrator", {"u": 1.0}), "B": "Integrator"}, ["A.y ~> B.u"],
+                       step_size=h, stop_time=n * h)
+    k = np.arange(n + 1)
+    for algorithm in ("gauss-seidel", "jacobi"):
+        _, tr = trajectory(sc, ["A.y", "B.y"], algorithm)
+        np.testing.assert_allclose(tr[:, 0], k * h, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(tr[:, 1], h * h * k * (k - 1) / 2, rtol=0, atol=1e-14)
+
+
+def test_a_delayed_connection_breaks_a_feedthrough_loop_under_gauss_seidel():
+    """G (gain 2, direct feedthrough) -> B (integrator, y0 = 1) ~> G is no algebraic
+    loop: the delayed edge imposes no order, G steps first on y_B(t_k) and B integrates
+    the fresh y_G = 2 y_B(t_k): y_B(t_k) = (1 + 2 h)^k (explicit Euler of y' = 2 y)."""
+    h, n = 0.01, 10
+    sc = cfmu.scenario({"B": ("Integrator", {"y0": 1.0}), "G": ("Gain", {"k": 2.0})},
+                       ["G.y -> B.u", "B.y ~> G.u"], step_size=h, stop_time=n * h)
+    m, tr = trajectory(sc, ["B.y"], "gauss-seidel")
+    assert m.order == ["G", "B"]
+    np.testing.assert_allclose(tr[:, 0], (1 + 2 * h) ** np.arange(n + 1), rtol=1e-13, atol=0)
+
+
 def test_feedthrough_respected_within_a_step_under_gauss_seidel():
     """A -> G (gain 2, direct feedthrough) -> B, declared in reverse order.
 

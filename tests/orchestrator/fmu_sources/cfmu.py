@@ -182,7 +182,8 @@ def scenario(instances: dict, connections: list[str], *, step_size: float = 0.01
     """A Scenario of test FMUs built directly (no TOML).
 
     instances: {"A": ("Integrator", {"u": 1.0}, decimation), ...} (params and
-    decimation optional); connections: ["A.y -> B.u", ...].
+    decimation optional); connections: ["A.y -> B.u", ...], "A.y ~> B.u" for a
+    delayed connection (Connection.delay).
     """
     from orchestrator.config import Connection, InstanceSpec, Scenario
 
@@ -195,9 +196,10 @@ def scenario(instances: dict, connections: list[str], *, step_size: float = 0.01
         specs[inst] = InstanceSpec(inst, fmu, dict(params), dec)
     conns = []
     for text in connections:
-        a, b = (s.strip() for s in text.split("->"))
+        delay = "~>" in text
+        a, b = (s.strip() for s in text.split("~>" if delay else "->"))
         (sa, va), (sb, vb) = a.split(".", 1), b.split(".", 1)
-        conns.append(Connection(sa, va, sb, vb))
+        conns.append(Connection(sa, va, sb, vb, delay))
     return Scenario(name=name, source="tests", step_size=step_size, stop_time=stop_time,
                     instances=specs, connections=conns, algorithm=algorithm, outputs=outputs,
                     start_time=start_time)
