@@ -41,8 +41,14 @@ yaw ratio is 0.167 ||xi||^2 (axle 1), so the rule holds while ||xi||^2 < 6, i.e.
 |F_K| below about 2.2 (N, N.m) at walking speeds; off-tracking forces of tens of
 newtons break it (the "chatter at lower sampling rates" of the paper).  The
 optional safeguard ``xi_clip=True`` (NOT in the paper, off by default) clips
-||xi||^2 <= 0.9 / (dt max(K1/m_hat, K2/I_hat)); the output ``xi_clipped`` is 1.0 in
-every step where it acted, so its use is visible in the logs.
+||xi||^2 <= g / (dt max(K1/m_hat, K2/I_hat)) with g = ``xi_clip_gain`` (default
+DEFAULT.dynamic.xi_clip_gain = 0.5; algorithms.md proposes 0.9); the output ``xi_clipped`` is 1.0 in every step where it acted, so its use is
+visible in the logs.  g is the per-step loop gain of the velocity loops: with no
+transport delay they are stable for g < 2 and free of oscillation for g < 1; with
+one sample of extra feedback delay (e_{k+1} = e_k - g e_{k-1}) stable for g < 1;
+with two, for g < (sqrt(5) - 1) / 2 = 0.618.  A CiA 402 drive whose TPDOs are
+sampled at the SYNC ending the cycle adds such a sample (docs/hardware.md), hence
+the default 0.5.
 
 Outputs: the contract's tau_left, tau_right, e_X, e_Y, e_phi, F_K_norm, plus the
 diagnostics xi_norm2 (||xi||^2; 0 in NR, which has no regressor), saturated (1.0
@@ -108,7 +114,8 @@ class DynamicController:
     Constructor keywords are the FMU parameter names of interfaces.md (axle, robust,
     K1, K2, k_X, k_Y, k_phi, wheel_radius, half_axle_length, tau_max, EI,
     frame_length) plus: axial_stiffness (k_a of the frame model), frame_model
-    ("fast" | "elastica"), xi_clip (5.7 safeguard, default off), and for NR:
+    ("fast" | "elastica"), xi_clip (5.7 safeguard, default off), xi_clip_gain (its
+    per-step loop gain g, 0 < g < 2), and for NR:
     m_hat, I_hat (nominal mass/inertia, default this axle's from DEFAULT.inertia),
     K4 = (K4_v, K4_omega) (or the scalars K4_v / K4_omega, which override it),
     c_v_hat, c_omega_hat (nominal viscous friction, default 0).
@@ -122,7 +129,7 @@ class DynamicController:
                  half_axle_length: float | None = None, tau_max: float | None = None,
                  EI: float | None = None, frame_length: float | None = None,
                  axial_stiffness: float | None = None, frame_model: str = "fast",
-                 xi_clip: bool = False, m_hat: float | None = None,
+                 xi_clip: bool = False, xi_clip_gain: float | None = None, m_hat: float | None = None,
                  I_hat: float | None = None, K4: tuple[float, float] | None = None,
                  K4_v: float | None = None, K4_omega: float | None = None,
                  c_v_hat: float = 0.0, c_omega_hat: float = 0.0,
@@ -134,11 +141,18 @@ class DynamicController:
             raise ValueError(f"DynamicController parameter robust must be a bool, got {robust!r}")
         if not isinstance(xi_clip, bool):
             raise ValueError(f"DynamicController parameter xi_clip must be a bool, got {xi_clip!r}")
+        if xi_clip_gain is None:
+            xi_clip_gain = g.xi_clip_gain
+        if (isinstance(xi_clip_gain, bool) or not isinstance(xi_clip_gain, (int, float))
+                or not 0.0 < xi_clip_gain < 2.0):
+            raise ValueError(f"DynamicController parameter xi_clip_gain must be in (0, 2) "
+                             f"(the loop's per-step gain, algorithms.md 5.7), got {xi_clip_gain!r}")
         if frame_model not in _FRAME_MODELS:
             raise ValueError(f"DynamicController parameter frame_model must be one of "
                              f"{_FRAME_MODELS}, got {frame_model!r}")
         self.robust = robust
         self.xi_clip = xi_clip
+        self.xi_clip_gain = float(xi_clip_gain)
         self.frame_model = frame_model
 
         def pick(name: str, value: float | None, default: float) -> float:
@@ -265,7 +279,7 @@ class DynamicController:
             xi2 = (vn2 * vn2 + vn2 + v_r * v_r + w_r * w_r
                    + i["v_r_dot"] ** 2 + i["omega_r_dot"] ** 2 + 1.0 + fk * fk)   # eq. (14)
             if self.xi_clip:
-                xi2_max = 0.9 / (dt * self._gain_rate)                      # 5.7 safeguard
+                xi2_max = self.xi_clip_gain / (dt * self._gain_rate)        # 5.7 safeguard
                 if xi2 > xi2_max:
                     xi2 = xi2_max
                     clipped = 1.0

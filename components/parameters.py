@@ -160,7 +160,8 @@ class DynamicGains(_Validated):
     # k_Y = 250 1/m^2 with k_phi = 2 sqrt(k_Y) = 31.6 1/m keeps the lateral loop
     # critically damped at sqrt(k_Y) v_r = 3.2 rad/s (v_r = 0.2 m/s), a decade
     # below the ~50 rad/s velocity loop, so the cascade stays separated; E_d
-    # ~1.7 cm, e_d^phi ~12 deg on carpet. (k_Y = 400 tracked slightly better,
+    # ~1.7 cm, e_d^phi ~12 deg on carpet with xi_clip_gain 0.9 (3.5 cm, 17 deg
+    # with the delay-tolerant 0.5 below). (k_Y = 400 tracked slightly better,
     # E_d ~1.0 cm, but makes the hand-checked vector of tests/components/
     # test_dynamic.py saturate at tau_max.)
     K2: float = 1.5          # [N.m.s/rad]
@@ -169,8 +170,17 @@ class DynamicGains(_Validated):
     k_phi: float = 31.6      # [1/m], 2 sqrt(k_Y)
     K4: tuple[float, float] = (10.0, 10.0)   # NR velocity-loop gains [1/s]
     tau_max: float = 1.0     # per-wheel saturation [N.m]
+    # Per-step loop gain g of the optional xi_clip bound (algorithms.md 5.7 proposes
+    # 0.9): ||xi||^2 <= g / (dt max(K1/m, K2/I)). 0.5, below the (sqrt(5) - 1) / 2 =
+    # 0.618 stability limit of a velocity loop with one sample of extra feedback
+    # delay (e_{k+1} = e_k - g e_{k-2}), so the same gains also hold through a CAN
+    # drive whose feedback is a cycle old (CiA 402 TPDOs sampled at the SYNC ending
+    # the cycle: with 0.9 that loop diverged within 20 s, with 0.5 it tracks as
+    # without the delay; tests/hil/test_e2e.py). In co-simulation the two agree to
+    # 2 mm at 20 s.
+    xi_clip_gain: float = 0.5
 
-    _positive = ("K1", "K2", "k_X", "k_Y", "k_phi", "tau_max")
+    _positive = ("K1", "K2", "k_X", "k_Y", "k_phi", "tau_max", "xi_clip_gain")
 
 
 @dataclass(frozen=True)

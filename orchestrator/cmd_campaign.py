@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="INST.VAR=VALUE",
                         help="override a value in every trial")
     parser.add_argument("--first-seed", type=int, default=1, help="seed of trial 1 (trial k uses first + k - 1)")
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
 
 def main(args: argparse.Namespace) -> int:

@@ -530,7 +530,9 @@ class Master:
         for op in self._ops(j):
             op(j)
         self.tick = j + 1
-        if not math.isfinite(self._checked.dot(self._zeros)):
+        with np.errstate(invalid="ignore"):   # inf * 0 = nan is the signal, not a warning
+            finite = math.isfinite(self._checked.dot(self._zeros))
+        if not finite:
             self._check_finite(self.time_of(j + 1))
 
     def run(self, until_tick: int | None = None, on_tick: Callable[[int], None] | None = None,
@@ -543,7 +545,7 @@ class Master:
         if not self._initialized:
             raise MasterError("Master.run() before initialize()")
         end = self.n_ticks if until_tick is None else until_tick
-        checked, zeros, isfinite = self._checked, self._zeros, math.isfinite
+        checked, zeros, isfinite, errstate = self._checked, self._zeros, math.isfinite, np.errstate
         pattern, period, regular_end, n_ticks = self._pattern, self._period, self._regular_end, self.n_ticks
         j = self.tick
         bus, held, any_delay = self.bus, self._held, self._any_delay
@@ -555,7 +557,9 @@ class Master:
                 op(j)
             j += 1
             self.tick = j
-            if not isfinite(checked.dot(zeros)):
+            with errstate(invalid="ignore"):   # inf * 0 = nan is the signal, not a warning
+                finite = isfinite(checked.dot(zeros))
+            if not finite:
                 self._check_finite(self.time_of(j))
             if on_tick is not None:
                 on_tick(j)
@@ -563,8 +567,9 @@ class Master:
                 poll(j)
 
     def _check_finite(self, t: float) -> None:
-        if math.isfinite(self._checked.dot(self._zeros)):
-            return
+        with np.errstate(invalid="ignore"):   # inf * 0 = nan is the signal, not a warning
+            if math.isfinite(self._checked.dot(self._zeros)):
+                return
         for n in self.order:  # first in stepping order = where it appeared
             it = self._insts[n]
             vals = self.bus[it.bus_lo: it.bus_lo + it.n_out]

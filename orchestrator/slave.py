@@ -282,6 +282,7 @@ class FmuSlave(Slave):
             except ValueError as e:
                 raise ValueError(f"instance {name}: {e}") from None
         self._fmu = None
+        self._fatal = False
         self._log: collections.deque[str] = collections.deque(maxlen=8)
         self._callbacks = None
         self.time: float | None = None
@@ -334,20 +335,24 @@ class FmuSlave(Slave):
         self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
 
     def terminate(self) -> None:
-        if self._fmu is not None:
+        if self._fmu is not None and not self._fatal:
             self._call("fmi2Terminate", self._fmu.terminate)
 
     def free(self) -> None:
         if self._fmu is not None:
             fmu, self._fmu = self._fmu, None
-            try:
-                fmu.freeInstance()
-            except Exception:
-                pass
+            # FMI 2.0 (2.1.3): after fmi2Fatal no function of the instance may be
+            # called, fmi2FreeInstance included; the instance is abandoned.
+            if not self._fatal:
+                try:
+                    fmu.freeInstance()
+                except Exception:
+                    pass
             _log_sinks.unregister(getattr(self, "_log_key", None))
 
     # -- errors -----------------------------------------------------------------------
     def _fail(self, call: str, status: int | None, detail: str = "") -> SlaveError:
+        self._fatal = self._fatal or status == 4
         msg = call
         if status is not None:
             msg += f" returned {_FMI2_STATUS.get(status, status)}"

@@ -163,12 +163,18 @@ def test_discrete_time_rule_and_optional_xi_clip():
                x_r=0.01)
     off = DynamicController(axle=2).step(DT, u)
     assert off["xi_clipped"] == 0.0 and off["gain_ratio"] > 2.0
-    on = DynamicController(axle=2, xi_clip=True).step(DT, u)
+    on = DynamicController(axle=2, xi_clip=True, xi_clip_gain=0.9).step(DT, u)
     i2 = DEFAULT.inertia.I2
     xi2_max = 0.9 / (DT * max(DEFAULT.dynamic.K1 / DEFAULT.inertia.m2, DEFAULT.dynamic.K2 / i2))
     assert on["xi_clipped"] == 1.0
     assert on["xi_norm2"] == pytest.approx(xi2_max)
     assert on["gain_ratio"] == pytest.approx(0.9)
+    # the bound scales with the per-step gain g (default 0.5, parameters.DynamicGains)
+    half = DynamicController(axle=2, xi_clip=True).step(DT, u)
+    assert half["xi_norm2"] == pytest.approx(xi2_max * 0.5 / 0.9) and half["gain_ratio"] == pytest.approx(0.5)
+    for bad in (0.0, 2.0, -1.0, True, "0.5"):
+        with pytest.raises(ValueError, match="xi_clip_gain"):
+            DynamicController(axle=2, xi_clip=True, xi_clip_gain=bad)
 
 
 # ------------------------------------------------------------- core API contract

@@ -24,8 +24,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, ClassVar
 
+import numpy as np
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi1 import FMICallException
@@ -388,13 +389,15 @@ class Conformance:
     def test_terminate_and_free_leave_no_core_behind(self, fmu: Path, unzip: str, spec: ModelSpec) -> None:
         cls = core_class(spec)
         gc.collect()
-        before = sum(isinstance(o, cls) for o in gc.get_objects())
+        # type(o), not isinstance: some live objects (canopen's _UninitializedNetwork)
+        # raise from __getattribute__("__class__")
+        before = sum(type(o) is cls for o in gc.get_objects())
         inst = self.new(fmu, unzip)
         inst.init(self.PARAMS)
         run_fmu(inst, self.inputs, 2)
         inst.free()
         gc.collect()
-        assert sum(isinstance(o, cls) for o in gc.get_objects()) == before
+        assert sum(type(o) is cls for o in gc.get_objects()) == before
 
     # ---- FMU state ------------------------------------------------------------
 
@@ -478,6 +481,34 @@ class Conformance:
         inst.free()
 
     # ---- other hosts ------------------------------------------------------------
+
+    def test_runs_in_simulate_fmu(self, fmu: Path, spec: ModelSpec,
+                                  reference: list[dict[str, Any]]) -> None:
+        """FMPy's own co-simulation loop gives the core's numbers (to 1e-12, as run_fmu).
+
+        simulate_fmu is what a user calls first and it drives the FMU differently
+        from run_fmu: it validates and extracts its own copy, sets the parameters in
+        two passes (before and in initialization mode), applies the inputs from a
+        table before each doStep and steps by t_(k+1) - t_k, which is H only to
+        within rounding. The inputs are tabulated on the communication grid
+        t_k = k H, where FMPy's linear interpolation returns the table value exactly
+        (weight 1 on that row), so the core driven with the same inputs(k) is the
+        reference. The step-size rounding (~1e-16 relative in h) is the only difference:
+        it moves the outputs that are finite differences over a step (e.g. K's
+        axle2.omega_r_dot) by up to ~1e-13 relative, measured, so 1e-12 still holds.
+        """
+        n = 20
+        types = {v.name: v.type for v in spec.by_causality("input")}
+        names = list(self.inputs(0))
+        dtype = [("time", np.float64)] + [(name, {"Real": np.float64, "Integer": np.int32,
+                                                  "Boolean": np.bool_}[types[name]]) for name in names]
+        table = np.array([(k * H, *(self.inputs(k)[name] for name in names)) for k in range(n + 1)],
+                         dtype=dtype)
+        res = simulate_fmu(str(fmu), fmi_type="CoSimulation", start_time=0.0, stop_time=n * H,
+                           output_interval=H, start_values=dict(self.PARAMS), input=table)
+        assert list(res["time"]) == [k * H for k in range(n + 1)]
+        rows = [{name: res[name][k].item() for name in reference[0]} for k in range(n + 1)]
+        assert_rows_equal(rows, reference[:n + 1])
 
     def test_runs_in_libcosim(self, fmu: Path, spec: ModelSpec) -> None:
         from libcosimpy.CosimExecution import CosimExecution

@@ -113,6 +113,32 @@ def test_ensure_built_defaults_to_build_fmus_and_skips_up_to_date(tmp_path: Path
         ensure_built(names=["Nope"])
 
 
+def test_orchestrator_builds_a_missing_project_fmu_on_first_use(tmp_path: Path) -> None:
+    """Issue 4: "the orchestrator builds them on first use if missing". Loading a
+    scenario that names KinematicController with an empty FMU folder builds the FMU
+    there (config._ensure_project_fmus) and the scenario resolves against it: the
+    output pattern K.* expands from the built FMU's modelDescription. With build=False
+    the same load is refused and the folder stays empty, so the FMU is there because
+    the load built it. Only the FMU the scenario names is built."""
+    from orchestrator.config import load_scenario
+    from orchestrator.problems import ScenarioError
+
+    toml = tmp_path / "one_k.toml"
+    toml.write_text('name = "one_k"\nstep_size = 0.01\nstop_time = 0.1\noutputs = ["K.*"]\n\n'
+                    '[instances.K]\nfmu = "KinematicController"\n')
+    fmu_dir = tmp_path / "fmus"
+    fmu_dir.mkdir()
+    with pytest.raises(ScenarioError, match="'KinematicController' is not built"):
+        load_scenario(toml, fmu_dir=fmu_dir, build=False)
+    assert list(fmu_dir.iterdir()) == []
+    scenario = load_scenario(toml, fmu_dir=fmu_dir)
+    fmu = fmu_dir / "KinematicController.fmu"
+    assert [p.name for p in fmu_dir.glob("*.fmu")] == [fmu.name]
+    assert scenario.instances["K"].fmu == fmu
+    assert validate_fmu(str(fmu)) == []
+    assert {"K.x_r", "K.y_r", "K.phi_r", "K.psi", "K.axle2.omega_r_dot"} <= set(scenario.outputs)
+
+
 def test_cli_build(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from orchestrator.cli import main
 

@@ -7,21 +7,8 @@ import pytest
 from hil.safety import FaultClass, Mode
 from tests.hil.conftest import config_text
 
-WHEELS = {"wheel_fl": "FL", "wheel_fr": "FR", "wheel_rl": "RL", "wheel_rr": "RR"}
-
-
-def dbc_config_text():
-    text = config_text("odrive")
-    text = text.replace('profile = "odrive_cansimple"', 'profile = "dbc"')
-    text = "\n".join(l for l in text.splitlines() if not l.startswith("odrive."))
-    text = text.replace("heartbeat_timeout_s = 0.3", 'heartbeat_timeout_s = 0.3\ndbc.file = "builtin:generic_axis"\n'
-                        'dbc.torque_signal = "Torque"\ndbc.position_signal = "Position"\n'
-                        'dbc.velocity_signal = "Velocity"\ndbc.position_unit = "rev"\ndbc.counter_signal = "Counter"\n'
-                        "dbc.drive_watchdog_s = 0.1")
-    for name, w in WHEELS.items():
-        text = text.replace(f'name = "{name}"\n', f'name = "{name}"\ndbc.torque_message = "Wheel{w}_Command"\n'
-                                                  f'dbc.feedback_message = "Wheel{w}_Feedback"\n')
-    return text
+def dbc_config_text() -> str:
+    return config_text("dbc")
 
 
 @pytest.fixture

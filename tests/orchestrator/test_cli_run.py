@@ -146,7 +146,11 @@ def test_default_scenario_regulates_the_posture(tmp_path):
     """`cfmmr run` (builtin:default = Table I test 1) completes and summary.json shows
     the posture regulated: the trial succeeds by the metrics' criterion (E <= 50 cm at
     t_f, no collision, complete; algorithms.md 8), starting 1.9 m from the goal, and
-    the controllers have driven their own errors down (E_k, E_d of a few cm at most)."""
+    the controllers have driven their own errors down (E_k, E_d of a few cm at most).
+    Issue 5 asks for E well below 20 cm on carpet, the range the paper's architecture
+    achieves (Table I test 1: E = 9.9 +- 1.0 cm); measured here E = 3.8 cm (seed 0), and
+    1.4-4.5 cm over the five campaign trials (docs/results.md). The bound 10 cm leaves
+    room for platform-level floating-point differences of the physics."""
     out = tmp_path / "default"
     proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", "--out", str(out), "-q"],
                           capture_output=True, text=True, timeout=900, cwd=Path(__file__).resolve().parents[2],
@@ -155,7 +159,7 @@ def test_default_scenario_regulates_the_posture(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] and summary["success"], summary
     start = float(np.hypot(-1.342, -1.342))  # R0 of algorithms.md 3.7, goal at the origin
-    assert summary["E"] < 0.5 < start and not summary["collision"]
+    assert summary["E"] < 0.10 < start and not summary["collision"]
     assert summary["E_k"] < 0.05 and summary["E_d"] < 0.05
     info = json.loads((out / "run.json").read_text())
     assert info["status"] == "ok" and info["end_time"] == 60.0

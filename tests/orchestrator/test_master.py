@@ -9,6 +9,7 @@ with h the base step and t_k = k h,
 """
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -252,26 +253,44 @@ def test_unknown_variable_in_a_connection_is_named():
     assert "A has no variable 'yy'" in str(e.value) and "B has no variable 'w'" in str(e.value)
 
 
-def test_fmi2_error_mid_run_names_instance_call_and_time():
-    sc = cfmu.scenario({"L": ("Lag", {"u": 1.0, "fail_time": 0.5})}, [], stop_time=1.0)
+# The failure statuses of FMI 2.0 (sec. 2.1.3, fmi2Status), as the standard numbers them.
+FMI2_FAILURES = [(2, "fmi2Discard"), (3, "fmi2Error"), (4, "fmi2Fatal")]
+
+
+@pytest.mark.parametrize("status,status_name", FMI2_FAILURES, ids=[n for _, n in FMI2_FAILURES])
+def test_failing_do_step_stops_the_run_naming_instance_call_and_time(status, status_name):
+    """Each status worse than fmi2Warning from doStep stops the run at the last complete
+    communication point (the refused step leaves nothing behind: the published y is the
+    lag's closed form y(t) = K u (1 - exp(-t/T)) at t = 0.5 with K = T = u = 1)."""
+    sc = cfmu.scenario({"L": ("Lag", {"u": 1.0, "fail_time": 0.5, "fail_status": status})}, [], stop_time=1.0)
     m = Master(sc, record=["L.y"])
     m.initialize()
+    recorded = []
     with pytest.raises(SlaveError) as e:
-        m.run()
+        m.run(on_tick=recorded.append)
+    msg = str(e.value)
     assert e.value.instance == "L" and e.value.time == pytest.approx(0.5)
-    assert "fmi2DoStep returned fmi2Error" in str(e.value) and "fail_time reached" in str(e.value)
-    assert m.tick == 50 and m.time == 0.5  # stopped at the last complete point
+    assert msg.startswith("instance L at t = 0.5 s: ")
+    assert f"fmi2DoStep returned {status_name}" in msg and "fail_time reached" in msg
+    assert m.tick == 50 and m.time == 0.5 and recorded == list(range(1, 51))  # last complete point
+    assert m.values(["L.y"]) == [pytest.approx(1.0 - math.exp(-0.5), rel=1e-12)]
     m.terminate()
 
 
-def test_nan_output_stops_the_run_naming_the_variable():
-    sc = cfmu.scenario({"A": ("Integrator", {"u": 1.0}), "L": ("Lag", {"nan_time": 0.3})}, ["A.y -> L.u"])
+@pytest.mark.parametrize("param,shown", [("nan_time", "nan"), ("inf_time", "inf")])
+def test_non_finite_output_stops_the_run_naming_the_variable(param, shown):
+    """A NaN or +Inf output at t = 0.3 stops the run there, naming the instance, the
+    variable and the time; the points recorded end at the last finite one (t = 0.29)."""
+    sc = cfmu.scenario({"A": ("Integrator", {"u": 1.0}), "L": ("Lag", {param: 0.3})}, ["A.y -> L.u"])
     m = Master(sc, record=["L.y"])  # only published (connected or recorded) outputs are read
     m.initialize()
+    recorded = []
     with pytest.raises(SlaveError) as e:
-        m.run()
-    assert e.value.instance == "L" and "output y is nan" in str(e.value)
-    assert e.value.time == pytest.approx(0.3)
+        m.run(on_tick=recorded.append)
+    msg = str(e.value)
+    assert e.value.instance == "L" and e.value.time == pytest.approx(0.3)
+    assert msg.startswith("instance L at t = 0.3 s: ") and f"output y is {shown} " in msg
+    assert recorded == list(range(1, 30))
     m.terminate()
 
 

@@ -1,13 +1,14 @@
-"""Test 1 of the paper (builtin:default) through SSP on both engines.
+"""Test 1 of the paper (builtin:default, first 8 s) through SSP on both engines.
 
 Our master in Jacobi mode and libcosim must agree bit for bit (same algorithm,
 same communication points and step sizes, see test_ssp.py). Our Gauss-Seidel
-differs from them by the coupling delay; on this closed loop that is not a
-small perturbation (at 60 s GS regulates to E = 32 cm while Jacobi ends above
-1 m), so no band is claimed for the closed-loop signals: the test checks what
-must be identical whatever the coupling (K's open-loop reference, the initial
-state, the first torques). The GS-vs-Jacobi band is checked on the small FMUs
-in test_ssp.py, where it has a closed form.
+differs from them by the coupling delay (one step of loop delay against three),
+which on this closed loop is not a small perturbation, so no band is claimed for
+the closed-loop signals: the test checks what must be identical whatever the
+coupling (K's open-loop reference, the initial state, the first torques) and
+that the coupling does change the trajectory (x_R differs by more than 1 mm
+within the 8 s). The GS-vs-Jacobi band is checked on the small FMUs in
+test_ssp.py, where it has a closed form.
 """
 from __future__ import annotations
 

@@ -39,6 +39,9 @@ SPEC = ModelSpec(
         param("xi_clip", "Boolean", False, "",
               "clip ||xi||^2 to the discrete-time stability bound (algorithms.md 5.7; not in the paper)",
               contract=False),
+        param("xi_clip_gain", "Real", P.dynamic.xi_clip_gain, "1",
+              "per-step loop gain g of the xi_clip bound ||xi||^2 <= g / (dt max(K1/m, K2/I)); "
+              "< 0.618 holds with one sample of extra feedback delay", contract=False),
         param("m_hat", "Real", 0.0, "kg",
               "NR nominal axle mass; 0 = this axle's mass from the parameter set", contract=False, omit_if=0.0),
         param("I_hat", "Real", 0.0, "kg.m2",

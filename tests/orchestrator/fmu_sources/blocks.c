@@ -9,8 +9,10 @@
  *   MODEL_LAG (1)        first-order lag  T dy/dt = K u - y, integrated exactly
  *                        for a piecewise-constant input:
  *                        y(t+h) = K u + (y(t) - K u) exp(-h/T).
- *                        Parameters fail_time / nan_time make doStep return
- *                        fmi2Error / produce y = NaN from that time on.
+ *                        From fail_time on, doStep refuses the step and returns
+ *                        the status of the Integer parameter fail_status
+ *                        (fmi2Discard = 2, fmi2Error = 3 (default), fmi2Fatal = 4);
+ *                        from nan_time / inf_time on, it produces y = NaN / +Inf.
  *                        y does not depend on u within a step (dependencies="").
  *   MODEL_GAIN (2)       y = k u, direct feedthrough (y depends on u), and the
  *                        Boolean output positive = (y > 0).
@@ -45,7 +47,7 @@
 #define MODEL_INTEGRATOR 3
 
 #if MODEL_KIND == MODEL_LAG
-enum { U, Y, T_, K_, Y0, FAIL_TIME, NAN_TIME, LAST_T, LAST_H, NR };
+enum { U, Y, T_, K_, Y0, FAIL_TIME, NAN_TIME, INF_TIME, LAST_T, LAST_H, NR };
 #elif MODEL_KIND == MODEL_GAIN
 enum { U, Y, K_, LAST_T, LAST_H, NR };
 #elif MODEL_KIND == MODEL_INTEGRATOR
@@ -55,6 +57,7 @@ enum { U, Y, Y0, LAST_T, LAST_H, NR };
 #endif
 
 #define VR_STEPS 100
+#define VR_FAIL_STATUS 101  /* Lag only */
 #define VR_POSITIVE 200
 
 typedef enum { S_INSTANTIATED, S_INIT, S_STEP, S_TERMINATED, S_ERROR } State;
@@ -63,6 +66,7 @@ typedef struct {
     double r[NR];
     int steps;
     int positive;
+    int fail_status;
     double time;
     State state;
     char name[128];
@@ -93,11 +97,13 @@ static void set_defaults(Inst *c)
     c->r[K_] = 1.0;
     c->r[FAIL_TIME] = -1.0;
     c->r[NAN_TIME] = -1.0;
+    c->r[INF_TIME] = -1.0;
 #elif MODEL_KIND == MODEL_GAIN
     c->r[K_] = 1.0;
 #endif
     c->steps = 0;
     c->positive = 0;
+    c->fail_status = fmi2Error;
     c->time = 0.0;
 }
 
@@ -115,7 +121,7 @@ static void update_algebraic(Inst *c)
 static int is_parameter(fmi2ValueReference vr)
 {
 #if MODEL_KIND == MODEL_LAG
-    return vr == T_ || vr == K_ || vr == Y0 || vr == FAIL_TIME || vr == NAN_TIME;
+    return vr == T_ || vr == K_ || vr == Y0 || vr == FAIL_TIME || vr == NAN_TIME || vr == INF_TIME;
 #elif MODEL_KIND == MODEL_GAIN
     return vr == K_;
 #else
@@ -218,8 +224,12 @@ fmi2Status fmi2GetInteger(fmi2Component c_, const fmi2ValueReference vr[], size_
     Inst *c = (Inst *)c_;
     if (c->state == S_INSTANTIATED || c->state == S_TERMINATED) return illegal(c, "fmi2GetInteger");
     for (size_t i = 0; i < n; i++) {
-        if (vr[i] != VR_STEPS) { logmsg(c, fmi2Error, "logStatusError", "fmi2GetInteger: unknown value reference."); return fmi2Error; }
-        v[i] = c->steps;
+        if (vr[i] == VR_STEPS) { v[i] = c->steps; continue; }
+#if MODEL_KIND == MODEL_LAG
+        if (vr[i] == VR_FAIL_STATUS) { v[i] = c->fail_status; continue; }
+#endif
+        logmsg(c, fmi2Error, "logStatusError", "fmi2GetInteger: unknown value reference.");
+        return fmi2Error;
     }
     return fmi2OK;
 }
@@ -265,10 +275,27 @@ fmi2Status fmi2SetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t n
 fmi2Status fmi2SetInteger(fmi2Component c_, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[])
 {
     Inst *c = (Inst *)c_;
-    (void)vr; (void)v;
     if (n == 0) return fmi2OK;
+#if MODEL_KIND == MODEL_LAG
+    if (c->state == S_TERMINATED || c->state == S_ERROR) return illegal(c, "fmi2SetInteger");
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != VR_FAIL_STATUS || c->state == S_STEP) {
+            logmsg(c, fmi2Error, "logStatusError", "fmi2SetInteger: variable cannot be set now.");
+            return fmi2Error;
+        }
+        if (v[i] < fmi2Discard || v[i] > fmi2Fatal) {
+            logmsg(c, fmi2Error, "logStatusError",
+                   "fmi2SetInteger: fail_status must be 2 (fmi2Discard), 3 (fmi2Error) or 4 (fmi2Fatal).");
+            return fmi2Error;
+        }
+        c->fail_status = v[i];
+    }
+    return fmi2OK;
+#else
+    (void)vr; (void)v;
     logmsg(c, fmi2Error, "logStatusError", "fmi2SetInteger: no settable Integer variables.");
     return fmi2Error;
+#endif
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c_, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[])
@@ -307,10 +334,12 @@ fmi2Status fmi2DoStep(fmi2Component c_, fmi2Real t, fmi2Real h, fmi2Boolean noSe
     }
 #if MODEL_KIND == MODEL_LAG
     if (c->r[FAIL_TIME] >= 0.0 && t >= c->r[FAIL_TIME] - 1e-12) {
+        const fmi2Status st = (fmi2Status)c->fail_status;
         snprintf(buf, sizeof buf, "fail_time reached: refusing the step from t = %g.", t);
-        logmsg(c, fmi2Error, "logStatusError", buf);
+        logmsg(c, st, st == fmi2Discard ? "logStatusDiscard" : st == fmi2Fatal ? "logStatusFatal" : "logStatusError",
+               buf);
         c->state = S_ERROR;
-        return fmi2Error;
+        return st;
     }
     if (!(c->r[T_] > 0.0)) {
         logmsg(c, fmi2Error, "logStatusError", "fmi2DoStep: T must be > 0.");
@@ -322,6 +351,7 @@ fmi2Status fmi2DoStep(fmi2Component c_, fmi2Real t, fmi2Real h, fmi2Boolean noSe
         c->r[Y] = target + (c->r[Y] - target) * exp(-h / c->r[T_]);
     }
     if (c->r[NAN_TIME] >= 0.0 && t + h >= c->r[NAN_TIME] - 1e-12) c->r[Y] = NAN;
+    if (c->r[INF_TIME] >= 0.0 && t + h >= c->r[INF_TIME] - 1e-12) c->r[Y] = INFINITY;
 #elif MODEL_KIND == MODEL_INTEGRATOR
     c->r[Y] += h * c->r[U];
 #endif

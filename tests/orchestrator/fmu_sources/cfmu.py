@@ -34,8 +34,10 @@ MODELS: dict[str, dict] = {
             ("T", "parameter", "fixed", "exact", 1.0, "time constant [s]"),
             ("K", "parameter", "fixed", "exact", 1.0, "static gain"),
             ("y0", "parameter", "fixed", "exact", 0.0, "initial output"),
-            ("fail_time", "parameter", "fixed", "exact", -1.0, "doStep returns fmi2Error from this time on (negative: never)"),
+            ("fail_time", "parameter", "fixed", "exact", -1.0,
+             "doStep refuses the step with status fail_status from this time on (negative: never)"),
             ("nan_time", "parameter", "fixed", "exact", -1.0, "y becomes NaN from this time on (negative: never)"),
+            ("inf_time", "parameter", "fixed", "exact", -1.0, "y becomes +Inf from this time on (negative: never)"),
         ],
         "feedthrough": {"y": []},
     },
@@ -76,6 +78,10 @@ def _variables(name: str) -> list[dict]:
                         initial=init, start=start, description=desc))
     out.append(dict(name="steps", vr=100, type="Integer", causality="output", variability="discrete",
                     initial=None, start=None, description="number of doStep calls"))
+    if name == "Lag":
+        out.append(dict(name="fail_status", vr=101, type="Integer", causality="parameter", variability="fixed",
+                        initial="exact", start=3,
+                        description="status doStep returns from fail_time on: 2 fmi2Discard, 3 fmi2Error, 4 fmi2Fatal"))
     if name == "Gain":
         out.append(dict(name="positive", vr=200, type="Boolean", causality="output",
                         variability="discrete", initial=None, start=None, description="y > 0"))
