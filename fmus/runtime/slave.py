@@ -165,6 +165,7 @@ class CoreSlave(Fmi2Slave):
         self._outputs = tuple((vr, v.key) for vr, v in enumerate(variables) if v.causality == "output")
         self._inputs: dict[str, Any] = {v.key: v.start for v in variables if v.causality == "input"}
         self._bad_inputs: dict[str, Any] = {}
+        self._packed_keys: dict[bytes, Any] = {}   # _set_real_packed's lookups
         self._core: Any = None
         self._core_params: dict[str, Any] | None = None
         self._unsynced: dict[str, Any] | None = None   # core outputs not yet in _values
@@ -341,6 +342,26 @@ class CoreSlave(Fmi2Slave):
                      ord("o") if v.causality == "output" and v.type == "Real" else ord("-")
                      for v in self._var)
 
+    def _set_real_packed(self, vrs: bytes, vals: bytes) -> None:
+        """_set_real for the shim's packed buffers, at C speed for the common case: the
+        host sets the same Real inputs every step, so their keys are looked up once
+        per distinct set of value references, and one sum tells whether any value
+        is non-finite (nan or inf makes the sum's x - x nan)."""
+        keys = self._packed_keys.get(vrs)
+        if keys is None:
+            vr_list = array("I", vrs).tolist()
+            keys = [self._real_input_key.get(vr) for vr in vr_list]
+            keys = (vr_list, keys) if None not in keys else False
+            self._packed_keys[vrs] = keys
+        values = array("d", vals).tolist()
+        total = sum(values)
+        if keys is False or total - total or self._bad_inputs:
+            self._set_real(array("I", vrs), values)   # other types, bad values: one by one
+            return
+        vr_list, names = keys
+        self._inputs.update(zip(names, values))
+        list(map(self._values.__setitem__, vr_list, values))
+
     def _c_do_step(self, t: float, h: float, vrs: bytes, vals: bytes
                    ) -> tuple[bytes | None, list[tuple[int, str | None, str]]]:
         """Set the pending inputs (uint32 vrs, float64 values), step, and return the
@@ -353,7 +374,7 @@ class CoreSlave(Fmi2Slave):
         else:
             try:
                 if vrs:
-                    self._set_real(array("I", vrs), array("d", vals))
+                    self._set_real_packed(vrs, vals)
                 out = self._step(t, h)
                 packed = array("d", map(out.__getitem__, self._real_out_keys)).tobytes()
             except ValueError as exc:
