@@ -42,7 +42,13 @@ def test_slcan_line_codec_round_trip():
 
 def test_f24_gateway_sigkill_drives_disarm_on_their_watchdog(tmp_path):
     channel = f"xproc-{os.getpid()}"
-    text = config_text("odrive", channel=channel)
+    # The slcan hub is Python threads in this process, sharing the GIL with the
+    # emulated drives' 1 kHz thread: its frames can arrive tens of ms late, which
+    # the gateway rightly reports as stale feedback (F4/F5, tested in lockstep).
+    # This test is about the drive-side watchdog after SIGKILL, so the gateway's
+    # staleness limit is relaxed to 0.25 s (the drives' 0.1 s watchdog is kept).
+    text = config_text("odrive", channel=channel,
+                       replace={"feedback_timeout_s = 0.03": "feedback_timeout_s = 0.25"})
     rig_cfg = tmp_path / "rig.toml"
     rig_cfg.write_text(text)
     cfg = load_gateway_config(rig_cfg)
