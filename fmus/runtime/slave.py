@@ -347,18 +347,18 @@ class CoreSlave(Fmi2Slave):
         host sets the same Real inputs every step, so their keys are looked up once
         per distinct set of value references, and one sum tells whether any value
         is non-finite (nan or inf makes the sum's x - x nan)."""
-        keys = self._packed_keys.get(vrs)
-        if keys is None:
+        plan = self._packed_keys.get(vrs)
+        if plan is None:
             vr_list = array("I", vrs).tolist()
-            keys = [self._real_input_key.get(vr) for vr in vr_list]
-            keys = (vr_list, keys) if None not in keys else False
-            self._packed_keys[vrs] = keys
+            names = [self._real_input_key.get(vr) for vr in vr_list]
+            plan = (vr_list, names) if None not in names else ()   # (): not all Real inputs
+            self._packed_keys[vrs] = plan
         values = array("d", vals).tolist()
         total = sum(values)
-        if keys is False or total - total or self._bad_inputs:
+        if not plan or total - total or self._bad_inputs:
             self._set_real(array("I", vrs), values)   # other types, bad values: one by one
             return
-        vr_list, names = keys
+        vr_list, names = plan
         self._inputs.update(zip(names, values))
         list(map(self._values.__setitem__, vr_list, values))
 

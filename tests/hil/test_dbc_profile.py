@@ -7,17 +7,13 @@ import pytest
 from hil.safety import FaultClass, Mode
 from tests.hil.conftest import config_text
 
-def dbc_config_text() -> str:
-    return config_text("dbc")
-
-
 @pytest.fixture
 def dbc_harness(tmp_path):
     from hil.config import load_gateway_config
     from hil.emulator.harness import Harness
     from hil.emulator.plant import WheelPlant
     p = tmp_path / "dbc.toml"
-    p.write_text(dbc_config_text())
+    p.write_text(config_text("dbc"))
     h = Harness(load_gateway_config(p), WheelPlant(), faulty=True)
     h.start()
     yield h
@@ -56,7 +52,7 @@ def test_dbc_feedback_loss_is_class_b(dbc_harness):
 
 def test_dbc_config_errors_name_messages_and_signals(tmp_path):
     from hil.config import GatewayConfigError, load_gateway_config
-    text = dbc_config_text().replace('dbc.feedback_message = "WheelRL_Feedback"', 'dbc.feedback_message = "WheelRL_Feedbak"')
+    text = config_text("dbc").replace('dbc.feedback_message = "WheelRL_Feedback"', 'dbc.feedback_message = "WheelRL_Feedbak"')
     text = text.replace('dbc.position_signal = "Position"', 'dbc.position_signal = "Positon"')
     p = tmp_path / "bad.toml"
     p.write_text(text)
