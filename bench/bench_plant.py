@@ -26,7 +26,8 @@ WHEELS = ("axle1.theta_left", "axle1.theta_right", "axle2.theta_left", "axle2.th
 SLIPS = ("axle1.slip_left", "axle1.slip_right", "axle2.slip_left", "axle2.slip_right")
 TERRAINS = ("carpet", "sand", "sand_rock", "rough")
 # The plant before issue 11: PyBullet friction at the ground, self-collision on.
-CONFIGS = {"old": dict(contact="pybullet", self_collision=True), "new": {}}
+CONFIGS = {"old": dict(contact="pybullet", self_collision=True), "new": {},
+           "soil": dict(contact="soil")}
 
 
 def run(terrain: str, seconds: float, n_segments: int, physics_rate: float,

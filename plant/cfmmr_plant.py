@@ -186,12 +186,6 @@ class CfmmrPlant:
                                     self.model.rock_keepout + self._r_w)
         self._plane, self._rock_body = self.ground.plane, self.ground.rock_body
         self.rocks = list(self.ground.rocks)
-        if self.surface is not None:
-            # The contact law replaces the ground's friction and rolling resistance;
-            # the normal contact stays rigid (rocks keep their friction: rigid contact).
-            pb.changeDynamics(self._plane, -1, lateralFriction=0.0, rollingFriction=0.0,
-                              spinningFriction=0.0, physicsClientId=c)
-
         flags = pb.URDF_USE_INERTIA_FROM_FILE
         if self.model.self_collision:
             flags |= pb.URDF_USE_SELF_COLLISION | pb.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
@@ -212,7 +206,7 @@ class CfmmrPlant:
             self._contact = WheelTerrainContact(
                 c, self._body, self._plane, self.surface, self._wheel_links, (self._front, -1),
                 self._r_w, p.geometry.wheel_width, p.inertia.J_w, m_eff, 1.0 / self.physics_rate,
-                max_load=self._robot_mass() * self.model.gravity)
+                robot_mass=self._robot_mass())
 
         self._ticks = 0
         self._tau = [0.0, 0.0, 0.0, 0.0]

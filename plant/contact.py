@@ -1,20 +1,32 @@
 """Wheel-terrain contact of the plant: the soil or creep law of plant/soil.py applied
-at every physics step as forces and torques on the wheels (docs/plant-pybullet.md
-pitfall 8: PyBullet's contact is Coulomb stick/slip; here the ground's friction is
-0, the normal contact stays rigid and gives the wheel load).
+at every physics step as forces and torques on the wheels, normal force included
+(docs/plant-pybullet.md pitfall 8: PyBullet's contact is Coulomb stick/slip). The
+wheels do not collide with the ground plane in PyBullet at all (their collision
+pair with it is filtered out); they still collide with the rocks, so a wheel on a
+rock has PyBullet's rigid contact.
 
-Per wheel and physics step, from one getLinkStates and one getContactPoints call:
+Per wheel and physics step, from one getLinkStates call:
 
+* sinkage z = r - z_c (the wheel is a sphere of radius r, centre height z_c over the
+  plane z = 0) and its rate;
+* normal load W: on a soil, Bekker's rigid-wheel pressure-sinkage inverted,
+  W = z^(1/e) / g (z0 = (g W)^e is the formula of plant/soil.py), on carpet a pile
+  spring k_n z; plus a damper -c_n dz/dt, never pulling (W >= 0). So the wheel sinks
+  the depth Bekker's formula gives under its load, and z is the sinkage of the
+  compaction resistance and the contact length;
 * kinematics in the wheel's heading frame: centre velocity (v_x, v_y), absolute spin
   rate omega about the axle, slip velocity u = r omega - v_x;
 * regularised slip (the denominator is held at v0 near rest, so a wheel at rest with
   no slip velocity sees no force): V = max(|r omega|, |v_x|, v0), s = u / V,
   s_y = -v_y / V, S = |(s, s_y)|;
-* normal load W = the wheel's normal contact force with the ground of the last step,
-  at most the robot's weight: a rigid impact (a rock strike, a wheel landing) gives
-  contact-force spikes of hundreds of N for a step, which must not become traction
-  impulses (measured: 730 N on sand_rock; the robot was thrown off the ground);
-* shear force F(S) along (s, s_y), compaction/rolling resistance R against v_x.
+* shear force F(S) along (s, s_y) from the load W, at most the robot's weight (a
+  hard landing gives a damper spike of tens of N for a step, which must not become a
+  traction impulse); compaction/rolling resistance R against v_x.
+
+Why the normal force is ours and not PyBullet's: the ground's contact constraints
+were half of PyBullet's step (about 20 of 40 us, bench/RESULTS.md "Plant: wheel-
+terrain contact (issue 11)"), and the sinkage becomes geometric instead of a number
+computed beside a rigid contact.
 
 Time stepping. The law is stiff at low speed (carpet's creep: dF/du = C_s W / V, up
 to 10^4 N.s/m), beyond the explicit limit h k dF/du < 2 at h = 1 ms. So the shear
@@ -26,6 +38,8 @@ else (motor torque, frame, inertia), measured over the last step:
 a = (w_n - w_{n-1}) / h + k F_{n-1}. Hence F = c (2 w_n - w_{n-1} + h k F_{n-1}) / (1 + h k c):
 exact in steady slip, stable for any stiffness as long as k is at least half the
 true response (k uses the lightest module's effective mass at a wheel, an over-estimate).
+The normal spring is soft enough for the explicit step (h^2 k_n / m_eff < 0.1, h c_n /
+m_eff < 1 at the static load; NormalContact).
 """
 from __future__ import annotations
 
@@ -36,7 +50,11 @@ from .soil import BekkerSoil, CreepSurface, WheelSoil
 
 # Slip-velocity floor of the slip denominator [m/s] (regularisation near rest).
 SLIP_SPEED_FLOOR = 0.01
+# Damping ratio of the normal contact at the static load: soil and carpet pile are
+# plastic, a wheel dropped on them does not bounce.
+NORMAL_DAMPING_RATIO = 1.0
 _WORLD = pb.WORLD_FRAME
+_STANDARD_GRAVITY = 9.81
 
 
 class WheelTerrainContact:
@@ -44,7 +62,7 @@ class WheelTerrainContact:
 
     def __init__(self, client: int, body: int, ground: int, surface: BekkerSoil | CreepSurface,
                  wheel_links: list[int], axle_links: tuple[int, int], radius: float, width: float,
-                 spin_inertia: float, effective_mass: float, timestep: float, max_load: float,
+                 spin_inertia: float, effective_mass: float, timestep: float, robot_mass: float,
                  slip_speed_floor: float = SLIP_SPEED_FLOOR) -> None:
         self.client, self.body, self.ground = client, body, ground
         self.surface = surface
@@ -53,11 +71,27 @@ class WheelTerrainContact:
         self.radius, self.width = radius, width
         self.v0 = slip_speed_floor
         self.h = timestep
-        self.max_load = max_load
+        # The traction's load bound: the robot's weight (at standard gravity, so that
+        # a calibration plant with gravity 0 still has one).
+        self.max_load = robot_mass * _STANDARD_GRAVITY
         self.k_x = radius * radius / spin_inertia + 1.0 / effective_mass
         self.k_y = 1.0 / effective_mass
-        self._slot = {link: k for k, link in enumerate(self.wheel_links)}
         self._wheel_soil = WheelSoil.of(surface, radius, width) if isinstance(surface, BekkerSoil) else None
+        # Normal damper: critical for a quarter of the robot on the spring linearised
+        # at the static quarter load.
+        static_load, share = self.max_load / 4.0, robot_mass / 4.0
+        if self._wheel_soil is not None:
+            ws = self._wheel_soil
+            stiffness = static_load / (ws.exponent * (ws.load_gain * static_load) ** ws.exponent)
+        else:
+            stiffness = surface.normal_stiffness
+        self.normal_stiffness_static = stiffness
+        self.normal_damping = 2.0 * NORMAL_DAMPING_RATIO * math.sqrt(stiffness * share)
+        for link in self.wheel_links:
+            pb.setCollisionFilterPair(body, ground, link, -1, 0, physicsClientId=client)
+        # A multibody resting on forces alone must never be put to sleep by Bullet.
+        pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
+                          physicsClientId=client)
         self.reset()
 
     def reset(self) -> None:
@@ -78,12 +112,6 @@ class WheelTerrainContact:
         return the four wheels' resisting torques T [N.m] (the caller subtracts them
         from the motor torques, so they act about the wheel spin axes)."""
         c, body = self.client, self.body
-        loads = [0.0, 0.0, 0.0, 0.0]
-        slot = self._slot
-        for cp in pb.getContactPoints(body, self.ground, physicsClientId=c):
-            k = slot.get(cp[3])
-            if k is not None:
-                loads[k] += cp[9]
         states = pb.getLinkStates(body, self.wheel_links, computeLinkVelocity=1,
                                   computeForwardKinematics=1, physicsClientId=c)
         sqrt, exp, tanh = math.sqrt, math.exp, math.tanh
@@ -93,16 +121,19 @@ class WheelTerrainContact:
         surf = self.surface
         if ws is not None:
             load_gain, exponent, n1 = ws.load_gain, ws.exponent, surf.n + 1.0
+            inv_exponent = 1.0 / exponent
             resistance_gain, tan_phi, cohesion_width = ws.resistance_gain, ws.tan_phi, surf.c * ws.width
             inv_K, two_r = 1.0 / surf.K, 2.0 * r
         else:
             mu, c_s, c_rr = surf.mu, surf.slip_stiffness, surf.rolling_resistance
+            k_n = surf.normal_stiffness
+        c_n = self.normal_damping
         hist, last = self._history, self.last
         w_max = self.max_load
         torques = [0.0, 0.0, 0.0, 0.0]
         # Per axle: sum of the wheel forces, their left-right difference (times the
         # half lever) and the torque sums, accumulated wheel by wheel.
-        acc = [[0.0] * 7, [0.0] * 7]
+        acc = [[0.0] * 9, [0.0] * 9]
         for k in range(4):
             st = states[k]
             qx, qy, qz, qw = st[1]
@@ -110,15 +141,25 @@ class WheelTerrainContact:
             ax, ay, az = 2.0 * (qx * qy - qz * qw), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz + qx * qw)
             norm = sqrt(ax * ax + ay * ay)
             yx, yy = ax / norm, ay / norm
-            W = loads[k]
-            if W > w_max:
-                W = w_max
             a = acc[k >> 1]
-            if W <= 0.0:
+            lin = st[6]
+            z = r - st[0][2]                   # sinkage below the plane z = 0
+            if z <= 0.0:
                 hist[4 * k:4 * k + 4] = (0.0, 0.0, 0.0, 0.0)
                 last[k] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
                 continue
-            lin, ang = st[6], st[7]
+            if z > r:
+                z = r
+            if ws is not None:
+                N = z ** inv_exponent / load_gain - c_n * lin[2]
+            else:
+                N = k_n * z - c_n * lin[2]
+            if N <= 0.0:
+                hist[4 * k:4 * k + 4] = (0.0, 0.0, 0.0, 0.0)
+                last[k] = (0.0, z, 0.0, 0.0, 0.0, 0.0, 0.0)
+                continue
+            W = N if N < w_max else w_max
+            ang = st[7]
             vx = lin[0] * yy - lin[1] * yx          # heading x = (yy, -yx)
             vy = lin[0] * yx + lin[1] * yy
             rw = r * (ang[0] * ax + ang[1] * ay + ang[2] * az)
@@ -132,9 +173,7 @@ class WheelTerrainContact:
             s, sy = u / V, -vy / V
             S = sqrt(s * s + sy * sy)
             if ws is not None:
-                z0 = (load_gain * W) ** exponent
-                if z0 > r:
-                    z0 = r
+                z0 = z
                 length = sqrt(two_r * z0 - z0 * z0)
                 cap = cohesion_width * length + W * tan_phi        # H_max = c A + W tan phi
                 resist = resistance_gain * z0 ** n1
@@ -144,7 +183,7 @@ class WheelTerrainContact:
                 else:
                     secant = cap * (1.0 - (1.0 - exp(-x)) / x) / S
             else:
-                z0 = 0.0
+                z0 = z
                 cap = mu * W
                 resist = c_rr * W
                 y = c_s * S / mu
@@ -170,8 +209,10 @@ class WheelTerrainContact:
             sign = 1.0 if k & 1 == 0 else -1.0
             a[0] += fwx
             a[1] += fwy
+            a[7] += N
             a[2] += sign * fwx
             a[3] += sign * fwy
+            a[8] += sign * N
             rf = r * fy
             a[4] += rf * yy - T * ax
             a[5] += -rf * yx - T * ay
@@ -185,14 +226,14 @@ class WheelTerrainContact:
             pl, pr = states[2 * axle][0], states[2 * axle + 1][0]
             a = acc[axle]
             lx, ly, lz = 0.5 * (pl[0] - pr[0]), 0.5 * (pl[1] - pr[1]), 0.5 * (pl[2] - pr[2])
-            dfx, dfy = a[2], a[3]
-            tx = a[4] - lz * dfy
-            ty = a[5] + lz * dfx
+            dfx, dfy, dfz = a[2], a[3], a[8]
+            tx = a[4] + ly * dfz - lz * dfy
+            ty = a[5] + lz * dfx - lx * dfz
             tz = a[6] + lx * dfy - ly * dfx
             extra = external.get(link)
             if extra is not None:
                 tx, ty, tz = tx + extra[0], ty + extra[1], tz + extra[2]
             centre = (0.5 * (pl[0] + pr[0]), 0.5 * (pl[1] + pr[1]), 0.5 * (pl[2] + pr[2]))
-            pb.applyExternalForce(body, link, (a[0], a[1], 0.0), centre, _WORLD, physicsClientId=c)
+            pb.applyExternalForce(body, link, (a[0], a[1], a[7]), centre, _WORLD, physicsClientId=c)
             pb.applyExternalTorque(body, link, (tx, ty, tz), _WORLD, physicsClientId=c)
         return torques

@@ -55,7 +55,7 @@ class PlantModel:
     n_segments: int = 2
     torsion: str = "center"
     spring_damping: float = 2e-4
-    springs: str = "pd_plugin"
+    springs: str = "python"
     max_joint_velocity: float = 60.0
     inertia_scale: float = 1.0
     gravity: float = 9.81

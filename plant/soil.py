@@ -67,10 +67,11 @@ class CreepSurface:
     mu: float           # saturation traction coefficient [-]
     slip_stiffness: float   # C_s = dF/dS / W at S = 0 [-]
     rolling_resistance: float   # c_rr [-]
+    normal_stiffness: float     # k_n of the pile under a wheel [N/m]
     source: str
 
     def __post_init__(self) -> None:
-        for name in ("mu", "slip_stiffness"):
+        for name in ("mu", "slip_stiffness", "normal_stiffness"):
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0:
                 raise ValueError(f"CreepSurface {self.name}: {name} must be positive, got {value!r}")
@@ -110,10 +111,15 @@ LETE_SAND = BekkerSoil(
 # stiffness C_s = 20 per unit load is the order of a rubber tyre's longitudinal slip
 # stiffness on a firm surface (Pacejka, Tire and Vehicle Dynamics, 3rd ed. 2012,
 # ch. 1: C_Fkappa / F_z ~ 15-30); no published traction-slip curve of a small wheel on
-# carpet was found, so this value is the weakest of the set.
+# carpet was found, so this value is the weakest of the set. The pile's normal
+# stiffness k_n = 12 kN/m puts about 1 mm of compression under a wheel's static load
+# (11-13 N), the order of a low-pile carpet under a small hard wheel [P]; it only sets
+# how the wheel sits in the pile (no traction term depends on it).
 CARPET = CreepSurface("carpet", mu=0.9, slip_stiffness=20.0, rolling_resistance=0.001 / 0.0635,
+                      normal_stiffness=12e3,
                       source="mu, c_rr: plant notes (rubber on carpet); C_s: Pacejka 2012 ch. 1 "
-                             "(tyre order of magnitude, not a carpet measurement)")
+                             "(tyre order of magnitude, not a carpet measurement); k_n: [P] "
+                             "about 1 mm of pile compression under the static wheel load")
 
 SOILS: dict[str, BekkerSoil | CreepSurface] = {
     s.name: s for s in (LOOSE_DRY_SAND, LETE_SAND, CARPET)}

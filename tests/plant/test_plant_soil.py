@@ -49,9 +49,13 @@ def _hold(plant: CfmmrPlant, v: float, wheel_rate: float, beta: float = 0.0, ste
     """Drive every wheel at a held spin rate with the body moving at v, at the slip
     angle beta to the heading: the velocities are reset before every physics step."""
     c, body = plant._client, plant._body
+    for _ in range(100):                # settle on the normal contact first
+        plant.step(1.0 / plant.physics_rate, {})
     for _ in range(steps):
-        pb.resetBaseVelocity(body, [v * math.cos(beta), v * math.sin(beta), 0.0], [0.0, 0.0, 0.0],
-                             physicsClientId=c)
+        # The vertical motion (the wheels on their normal contact) stays free.
+        lin, ang = pb.getBaseVelocity(body, physicsClientId=c)
+        pb.resetBaseVelocity(body, [v * math.cos(beta), v * math.sin(beta), lin[2]],
+                             [ang[0], ang[1], 0.0], physicsClientId=c)
         for j in plant._frame_idx:
             pb.resetJointState(body, j, pb.getJointState(body, j, physicsClientId=c)[0], 0.0,
                                physicsClientId=c)
@@ -69,10 +73,14 @@ def test_static_sinkage_under_the_wheel_load_is_bekkers():
             plant.step(DT, {})
         wheels = plant.wheel_contacts()
         soil = plant.surface
+        centres = [st[0][2] for st in pb.getLinkStates(plant._body, plant._wheel_links,
+                                                       physicsClientId=plant._client)]
     assert sum(w["load"] for w in wheels) == pytest.approx(sum(loads), rel=0.01)
-    for w, load in zip(wheels, loads):
+    for w, load, z_c in zip(wheels, loads, centres):
         assert w["load"] == pytest.approx(load, rel=0.03)
         assert w["sinkage"] == pytest.approx(_bekker_z0(soil, load), rel=0.05)
+        # The sinkage is geometric: the wheel centre sits z0 lower than on rigid ground.
+        assert R_W - z_c == pytest.approx(_bekker_z0(soil, load), rel=0.05)
     assert 5e-4 < wheels[0]["sinkage"] < 5e-3          # about a millimetre on this sand
 
 

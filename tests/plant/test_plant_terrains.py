@@ -50,8 +50,15 @@ def test_ground_friction_values_come_from_the_terrain_or_the_contact_law(contact
         c = plant._client
         info = pb.getDynamicsInfo(plant._plane, -1, physicsClientId=c)
         if contact == "soil":
-            # The soil law replaces the ground's friction; the rocks stay rigid with mu.
-            assert info[1] == 0.0 and info[6] == 0.0
+            # The soil law replaces the ground's contact at the wheels (normal force
+            # included): no wheel touches the plane in PyBullet, yet the wheels carry
+            # the robot; the rocks stay rigid with mu.
+            for _ in range(20):
+                plant.step(0.01, {})
+            for link in plant._wheel_links:
+                assert pb.getContactPoints(plant._body, plant._plane, link, -1, physicsClientId=c) == ()
+            assert sum(w["load"] for w in plant.wheel_contacts()) == pytest.approx(
+                plant._robot_mass() * 9.81, rel=0.01)
         else:
             assert info[1] == pytest.approx(plant.terrain.mu)
             assert info[6] == pytest.approx(plant.terrain.rolling_friction)
