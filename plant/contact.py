@@ -44,9 +44,15 @@ m_eff < 1 at the static load; NormalContact).
 from __future__ import annotations
 
 import math
+from array import array
 
 from ._pybullet import pb
 from .soil import BekkerSoil, CreepSurface, WheelSoil
+
+try:        # the law in C (plant/_contact.c, built by setup.py); same bits as below
+    from . import _contact as _native
+except ImportError:         # no compiler at install: the Python law, slower
+    _native = None
 
 # Slip-velocity floor of the slip denominator [m/s] (regularisation near rest).
 SLIP_SPEED_FLOOR = 0.01
@@ -87,6 +93,8 @@ class WheelTerrainContact:
             stiffness = surface.normal_stiffness
         self.normal_stiffness_static = stiffness
         self.normal_damping = 2.0 * NORMAL_DAMPING_RATIO * math.sqrt(stiffness * share)
+        self.native = _native is not None
+        self._params = self._native_params()
         for link in self.wheel_links:
             pb.setCollisionFilterPair(body, ground, link, -1, 0, physicsClientId=client)
         # A multibody resting on forces alone must never be put to sleep by Bullet.
@@ -94,18 +102,36 @@ class WheelTerrainContact:
                           physicsClientId=client)
         self.reset()
 
+    def _native_params(self) -> array:
+        """The law's constants in the order of plant/_contact.c's enum param."""
+        ws, surf = self._wheel_soil, self.surface
+        if ws is not None:
+            soil = (0.0, ws.load_gain, 1.0 / ws.exponent, surf.n + 1.0, ws.resistance_gain,
+                    ws.tan_phi, surf.c * ws.width, 1.0 / surf.K, 0.0, 0.0, 0.0, 0.0)
+        else:
+            soil = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, surf.mu, surf.slip_stiffness,
+                    surf.rolling_resistance, surf.normal_stiffness)
+        values = (soil[0], self.radius, self.v0, self.h * self.k_x, self.h * self.k_y,
+                  self.normal_damping, self.max_load) + soil[1:]
+        return array("d", values)
+
     def reset(self) -> None:
         # Backward-Euler history per wheel: u_{n-1}, w_y,{n-1}, F_x,{n-1}, F_y,{n-1}.
-        self._history = [0.0] * 16
+        self._history = array("d", bytes(16 * 8))
         # Last step per wheel: (W, z0, s, s_y, drawbar pull, lateral force, resisting torque).
-        self.last = [(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)] * 4
+        self._last = array("d", bytes(28 * 8))
+
+    @property
+    def last(self) -> list[tuple[float, ...]]:
+        """Per wheel (W, z0, s, s_y, drawbar pull, lateral force, resisting torque)."""
+        return [tuple(self._last[7 * k:7 * k + 7]) for k in range(4)]
 
     def get_state(self) -> tuple:
-        return (tuple(self._history), tuple(self.last))
+        return (tuple(self._history), tuple(self._last))
 
     def set_state(self, state: tuple) -> None:
         history, last = state
-        self._history, self.last = list(history), list(last)
+        self._history, self._last = array("d", history), array("d", last)
 
     def apply(self, external: dict[int, tuple[float, float, float]]) -> list[float]:
         """Apply this step's ground forces (plus the held external axle torques) and
@@ -114,6 +140,24 @@ class WheelTerrainContact:
         c, body = self.client, self.body
         states = pb.getLinkStates(body, self.wheel_links, computeLinkVelocity=1,
                                   computeForwardKinematics=1, physicsClientId=c)
+        if self.native:
+            out = _native.apply(states, self._params, self._history, self._last)
+        else:
+            out = self._apply_python(states)
+        for axle, link in enumerate(self.axle_links):
+            force, centre, torque = out[9 * axle:9 * axle + 3], out[9 * axle + 3:9 * axle + 6], \
+                out[9 * axle + 6:9 * axle + 9]
+            extra = external.get(link)
+            if extra is not None:
+                torque = (torque[0] + extra[0], torque[1] + extra[1], torque[2] + extra[2])
+            pb.applyExternalForce(body, link, force, centre, _WORLD, physicsClientId=c)
+            pb.applyExternalTorque(body, link, torque, _WORLD, physicsClientId=c)
+        return list(out[18:22])
+
+    def _apply_python(self, states: list) -> tuple[float, ...]:
+        """The law in Python, the reference of plant/_contact.c (same operations in the
+        same order, so the same bits): per axle force, centre and torque, then the
+        four wheels' resisting torques."""
         sqrt, exp, tanh = math.sqrt, math.exp, math.tanh
         r, v0 = self.radius, self.v0
         hk_x, hk_y = self.h * self.k_x, self.h * self.k_y
@@ -128,7 +172,7 @@ class WheelTerrainContact:
             mu, c_s, c_rr = surf.mu, surf.slip_stiffness, surf.rolling_resistance
             k_n = surf.normal_stiffness
         c_n = self.normal_damping
-        hist, last = self._history, self.last
+        hist, last = self._history, self._last
         w_max = self.max_load
         torques = [0.0, 0.0, 0.0, 0.0]
         # Per axle: sum of the wheel forces, their left-right difference (times the
@@ -145,8 +189,8 @@ class WheelTerrainContact:
             lin = st[6]
             z = r - st[0][2]                   # sinkage below the plane z = 0
             if z <= 0.0:
-                hist[4 * k:4 * k + 4] = (0.0, 0.0, 0.0, 0.0)
-                last[k] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+                hist[4 * k:4 * k + 4] = array("d", (0.0, 0.0, 0.0, 0.0))
+                last[7 * k:7 * k + 7] = array("d", (0.0,) * 7)
                 continue
             if z > r:
                 z = r
@@ -155,8 +199,8 @@ class WheelTerrainContact:
             else:
                 N = k_n * z - c_n * lin[2]
             if N <= 0.0:
-                hist[4 * k:4 * k + 4] = (0.0, 0.0, 0.0, 0.0)
-                last[k] = (0.0, z, 0.0, 0.0, 0.0, 0.0, 0.0)
+                hist[4 * k:4 * k + 4] = array("d", (0.0, 0.0, 0.0, 0.0))
+                last[7 * k:7 * k + 7] = array("d", (0.0, z, 0.0, 0.0, 0.0, 0.0, 0.0))
                 continue
             W = N if N < w_max else w_max
             ang = st[7]
@@ -198,11 +242,11 @@ class WheelTerrainContact:
                 scale = cap / sqrt(mag2)
                 fx *= scale
                 fy *= scale
-            hist[i:i + 4] = (u, wy, fx, fy)
+            hist[i:i + 4] = array("d", (u, wy, fx, fy))
             pull = fx - resist * vx / (avx if avx > v0 else v0)
             T = r * fx
             torques[k] = T
-            last[k] = (W, z0, s, sy, pull, fy, T)
+            last[7 * k:7 * k + 7] = array("d", (W, z0, s, sy, pull, fy, T))
             # World force at the wheel centre; roll torque of the lateral shear about
             # the centre (it acts at the contact, r below); -T about the spin axis.
             fwx, fwy = pull * yy + fy * yx, -pull * yx + fy * yy
@@ -219,21 +263,15 @@ class WheelTerrainContact:
             a[6] += -T * az
 
         # One force and one torque per axle: the wheel-centre forces moved to the axle
-        # centre C; their lever arms +-(p_L - p_R) / 2 give the yaw torque. The -T
-        # about the spin axis cancels the reaction the axle would get from the
-        # resisting torque being applied through the wheel joint.
-        for axle, link in enumerate(self.axle_links):
+        # centre C; their lever arms +-(p_L - p_R) / 2 give the torque. The -T about
+        # the spin axis cancels the reaction the axle would get from the resisting
+        # torque being applied through the wheel joint.
+        out: list[float] = []
+        for axle in range(2):
             pl, pr = states[2 * axle][0], states[2 * axle + 1][0]
             a = acc[axle]
             lx, ly, lz = 0.5 * (pl[0] - pr[0]), 0.5 * (pl[1] - pr[1]), 0.5 * (pl[2] - pr[2])
             dfx, dfy, dfz = a[2], a[3], a[8]
-            tx = a[4] + ly * dfz - lz * dfy
-            ty = a[5] + lz * dfx - lx * dfz
-            tz = a[6] + lx * dfy - ly * dfx
-            extra = external.get(link)
-            if extra is not None:
-                tx, ty, tz = tx + extra[0], ty + extra[1], tz + extra[2]
-            centre = (0.5 * (pl[0] + pr[0]), 0.5 * (pl[1] + pr[1]), 0.5 * (pl[2] + pr[2]))
-            pb.applyExternalForce(body, link, (a[0], a[1], a[7]), centre, _WORLD, physicsClientId=c)
-            pb.applyExternalTorque(body, link, (tx, ty, tz), _WORLD, physicsClientId=c)
-        return torques
+            out += (a[0], a[1], a[7], 0.5 * (pl[0] + pr[0]), 0.5 * (pl[1] + pr[1]), 0.5 * (pl[2] + pr[2]),
+                    a[4] + ly * dfz - lz * dfy, a[5] + lz * dfx - lx * dfz, a[6] + lx * dfy - ly * dfx)
+        return tuple(out + torques)

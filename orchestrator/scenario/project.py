@@ -1,5 +1,6 @@
 """Where a scenario's FMUs are: the project's FMUs by name in the FMU folder,
-any other FMU by path; and the one function that builds missing project FMUs.
+any other FMU by path; and the one function that builds the project FMUs (the
+missing ones, and the stale ones whose sources changed since their build).
 
 Loading a scenario never builds: whoever is about to run it (``cfmmr run``,
 ``validate``, the campaign, ``hil``) passes :func:`build_project_fmus` as the

@@ -112,7 +112,7 @@ def resolve(merged: Merged, chain: list[Layer], fmu_dir: Path, out: Collector, b
 
     # instances
     instances: dict[str, InstanceSpec] = {}
-    missing_project: dict[str, list[str]] = {}
+    to_build: dict[str, list[str]] = {}
     for inst, entries in merged.instances.items():
         locations[f"instances.{inst}"] = merged.instance_loc[inst]
         fmu_entry = entries.get("fmu")
@@ -151,11 +151,13 @@ def resolve(merged: Merged, chain: list[Layer], fmu_dir: Path, out: Collector, b
         instances[inst] = InstanceSpec(inst, fmu, params, decimation)
         if not check_files or (given and given_model_description(given, inst, fmu) is not None):
             continue
-        if not fmu.is_file():
-            ref = fmu_entry.value
-            if is_project_fmu(ref) and build:
-                missing_project.setdefault(ref, []).append(inst)
-            elif is_project_fmu(ref):
+        ref = fmu_entry.value
+        if is_project_fmu(ref) and build:
+            # Built when missing and rebuilt when stale (its sources changed since):
+            # an up-to-date check of the four FMUs costs about 60 ms.
+            to_build.setdefault(ref, []).append(inst)
+        elif not fmu.is_file():
+            if is_project_fmu(ref):
                 out.error(f"FMU {ref!r} is not built: {fmu} not found", fmu_entry.loc, f"instances.{inst}.fmu",
                           "run `cfmmr build` (or set $CFMMR_FMU_DIR)")
             elif is_fmu_name(ref):
@@ -165,10 +167,14 @@ def resolve(merged: Merged, chain: list[Layer], fmu_dir: Path, out: Collector, b
             else:
                 out.error(f"FMU file not found: {fmu}", fmu_entry.loc, f"instances.{inst}.fmu",
                           "a relative path is relative to the scenario file that names it")
-    if missing_project:
-        why = try_build(build, sorted(missing_project), fmu_dir)  # type: ignore[arg-type]
-        for ref, insts in missing_project.items():
+    if to_build:
+        why = try_build(build, sorted(to_build), fmu_dir)  # type: ignore[arg-type]
+        for ref, insts in to_build.items():
             path = fmu_dir / f"{ref}.fmu"
+            if why and path.is_file():
+                out.warning(f"FMU {ref!r} could not be brought up to date, running the one in {path} "
+                            f"as it is: {why}", locations[f"instances.{insts[0]}.fmu"],
+                            f"instances.{insts[0]}.fmu")
             if not path.is_file():
                 for inst in insts:
                     out.error(f"FMU {ref!r} is not built: {path} not found"

@@ -80,6 +80,28 @@ def test_loading_builds_nothing_unless_the_caller_asks(tmp_path, monkeypatch):
                                                  "no compiler")
 
 
+def test_existing_project_fmus_are_handed_to_the_builder_so_stale_ones_are_rebuilt(tmp_path, monkeypatch):
+    # A project FMU built before its sources changed must not run silently: the
+    # builder gets every project FMU the scenario uses, present or not (it skips the
+    # up-to-date ones by fingerprint, fmus.build.ensure_built).
+    monkeypatch.chdir(tmp_path)
+    fmu_dir = tmp_path / "fmus"
+    fmu_dir.mkdir()
+    for n in PROJECT_FMUS:
+        (fmu_dir / f"{n}.fmu").write_bytes(b"stale")
+    calls = []
+
+    def builder(names, folder):
+        calls.append(list(names))
+        raise RuntimeError("no compiler")
+
+    with pytest.raises(ScenarioError) as info:      # the stale files are no valid FMUs
+        load_scenario("builtin:default", fmu_dir=fmu_dir, build=builder)
+    assert calls == [sorted(PROJECT_FMUS)]
+    warnings = [p.message for p in info.value.problems if p.severity == "warning"]
+    assert sum("could not be brought up to date" in w and "no compiler" in w for w in warnings) == 4
+
+
 def test_run_a_builtin_table1_test_from_an_empty_folder(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     monkeypatch.delenv("CFMMR_FMU_DIR", raising=False)

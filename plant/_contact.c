@@ -1,0 +1,273 @@
+/* The wheel-terrain contact law of plant/contact.py, one physics step of four
+ * wheels, as a CPython extension: the same operations in the same order as the
+ * Python reference (WheelTerrainContact._apply_python), so that both give the same
+ * bits (tests/plant/test_plant_contact_native.py). Why C: the law in Python cost
+ * about 25 us of a 100 us physics step (bench/RESULTS.md, issue 11).
+ *
+ * Compile with -ffp-contract=off (setup.py): a fused multiply-add would round
+ * differently from Python.
+ *
+ * apply(states, params, hist, last) -> 22 floats
+ *   states: getLinkStates(...) of the 4 wheels (computeLinkVelocity=1): items [0]
+ *           centre, [1] orientation quaternion, [6] linear, [7] angular velocity
+ *   params: array('d') in the order of enum param below
+ *   hist:   array('d', 16), the backward-Euler history, updated in place
+ *   last:   array('d', 28), per wheel (W, z0, s, s_y, pull, F_y, T), written
+ *   returns per axle (front, rear) force[3], centre[3], torque[3], then the four
+ *   wheels' resisting torques T. */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+enum param {
+    P_KIND,            /* 0: Bekker soil, 1: creep surface */
+    P_R, P_V0, P_HKX, P_HKY, P_CN, P_WMAX,
+    P_LOAD_GAIN, P_INV_EXPONENT, P_N1, P_RESISTANCE_GAIN, P_TAN_PHI, P_COHESION_WIDTH, P_INV_K,
+    P_MU, P_CS, P_CRR, P_KN,
+    P_COUNT
+};
+
+static int read_vec(PyObject *seq, double *out, Py_ssize_t n, const char *what)
+{
+    PyObject *fast = PySequence_Fast(seq, what);
+    if (fast == NULL)
+        return -1;
+    if (PySequence_Fast_GET_SIZE(fast) != n) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd values", what, n);
+        Py_DECREF(fast);
+        return -1;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(fast);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        out[i] = PyFloat_AsDouble(items[i]);
+        if (out[i] == -1.0 && PyErr_Occurred()) {
+            Py_DECREF(fast);
+            return -1;
+        }
+    }
+    Py_DECREF(fast);
+    return 0;
+}
+
+/* One wheel's state: centre, quaternion, linear and angular velocity. */
+typedef struct { double p[3], q[4], lin[3], ang[3]; } wheel_state;
+
+static int read_states(PyObject *states, wheel_state w[4])
+{
+    PyObject *fast = PySequence_Fast(states, "states must be a sequence of 4 link states");
+    if (fast == NULL)
+        return -1;
+    int rc = -1;
+    if (PySequence_Fast_GET_SIZE(fast) != 4) {
+        PyErr_SetString(PyExc_ValueError, "states must hold 4 link states");
+        goto done;
+    }
+    for (int k = 0; k < 4; k++) {
+        PyObject *st = PySequence_Fast_GET_ITEM(fast, k);
+        PyObject *parts = PySequence_Fast(st, "a link state must be a sequence");
+        if (parts == NULL)
+            goto done;
+        int ok = PySequence_Fast_GET_SIZE(parts) >= 8
+            && read_vec(PySequence_Fast_GET_ITEM(parts, 0), w[k].p, 3, "link position") == 0
+            && read_vec(PySequence_Fast_GET_ITEM(parts, 1), w[k].q, 4, "link orientation") == 0
+            && read_vec(PySequence_Fast_GET_ITEM(parts, 6), w[k].lin, 3, "link linear velocity") == 0
+            && read_vec(PySequence_Fast_GET_ITEM(parts, 7), w[k].ang, 3, "link angular velocity") == 0;
+        if (!ok && !PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "a link state needs velocities (computeLinkVelocity=1)");
+        Py_DECREF(parts);
+        if (!ok)
+            goto done;
+    }
+    rc = 0;
+done:
+    Py_DECREF(fast);
+    return rc;
+}
+
+static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t n, int writable, const char *what)
+{
+    if (PyObject_GetBuffer(obj, view, (writable ? PyBUF_WRITABLE : 0) | PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0)
+        return -1;
+    if (view->itemsize != (Py_ssize_t)sizeof(double) || view->format == NULL
+            || strcmp(view->format, "d") != 0 || view->len != n * (Py_ssize_t)sizeof(double)) {
+        PyErr_Format(PyExc_ValueError, "%s must be an array('d') of %zd values", what, n);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+static void wheel_law(const double *P, const wheel_state *st, double *hist, double *last,
+                      double *a, int k, double *torque)
+{
+    const double r = P[P_R], v0 = P[P_V0], hk_x = P[P_HKX], hk_y = P[P_HKY];
+    const double c_n = P[P_CN], w_max = P[P_WMAX];
+    const int soil = P[P_KIND] == 0.0;
+    const double qx = st->q[0], qy = st->q[1], qz = st->q[2], qw = st->q[3];
+    /* The wheel's spin axis (its body y axis) and the horizontal heading frame. */
+    const double ax = 2.0 * (qx * qy - qz * qw), ay = 1.0 - 2.0 * (qx * qx + qz * qz);
+    const double az = 2.0 * (qy * qz + qx * qw);
+    const double norm = sqrt(ax * ax + ay * ay);
+    const double yx = ax / norm, yy = ay / norm;
+    const double *lin = st->lin, *ang = st->ang;
+    double *h = hist + 4 * k, *out = last + 7 * k;
+    double z = r - st->p[2];               /* sinkage below the plane z = 0 */
+    *torque = 0.0;
+    if (z <= 0.0) {
+        memset(h, 0, 4 * sizeof(double));
+        memset(out, 0, 7 * sizeof(double));
+        return;
+    }
+    if (z > r)
+        z = r;
+    double N;
+    if (soil)
+        N = pow(z, P[P_INV_EXPONENT]) / P[P_LOAD_GAIN] - c_n * lin[2];
+    else
+        N = P[P_KN] * z - c_n * lin[2];
+    if (N <= 0.0) {
+        memset(h, 0, 4 * sizeof(double));
+        memset(out, 0, 7 * sizeof(double));
+        out[1] = z;
+        return;
+    }
+    const double W = N < w_max ? N : w_max;
+    const double vx = lin[0] * yy - lin[1] * yx;       /* heading x = (yy, -yx) */
+    const double vy = lin[0] * yx + lin[1] * yy;
+    const double rw = r * (ang[0] * ax + ang[1] * ay + ang[2] * az);
+    const double u = rw - vx;
+    double V = rw > 0.0 ? rw : -rw;
+    const double avx = vx > 0.0 ? vx : -vx;
+    if (avx > V)
+        V = avx;
+    if (v0 > V)
+        V = v0;
+    const double s = u / V, sy = -vy / V;
+    const double S = sqrt(s * s + sy * sy);
+    double cap, resist, secant;
+    const double z0 = z;
+    if (soil) {
+        const double inv_K = P[P_INV_K];
+        const double length = sqrt(2.0 * r * z0 - z0 * z0);
+        cap = P[P_COHESION_WIDTH] * length + W * P[P_TAN_PHI];    /* H_max = c A + W tan phi */
+        resist = P[P_RESISTANCE_GAIN] * pow(z0, P[P_N1]);
+        const double x = S * length * inv_K;
+        if (x < 1e-6)
+            secant = 0.5 * cap * length * inv_K;                   /* dH/dS at S = 0 */
+        else
+            secant = cap * (1.0 - (1.0 - exp(-x)) / x) / S;
+    } else {
+        const double mu = P[P_MU], c_s = P[P_CS];
+        cap = mu * W;
+        resist = P[P_CRR] * W;
+        const double y = c_s * S / mu;
+        secant = c_s * W * (y > 1e-6 ? tanh(y) / y : 1.0);
+    }
+    const double cpv = secant / V;        /* force per unit slip velocity */
+    const double wy = -vy;
+    double fx = cpv * (2.0 * u - h[0] + hk_x * h[2]) / (1.0 + hk_x * cpv);
+    double fy = cpv * (2.0 * wy - h[1] + hk_y * h[3]) / (1.0 + hk_y * cpv);
+    const double mag2 = fx * fx + fy * fy;
+    if (mag2 > cap * cap) {
+        const double scale = cap / sqrt(mag2);
+        fx *= scale;
+        fy *= scale;
+    }
+    h[0] = u; h[1] = wy; h[2] = fx; h[3] = fy;
+    const double pull = fx - resist * vx / (avx > v0 ? avx : v0);
+    const double T = r * fx;
+    *torque = T;
+    out[0] = W; out[1] = z0; out[2] = s; out[3] = sy; out[4] = pull; out[5] = fy; out[6] = T;
+    /* World force at the wheel centre; roll torque of the lateral shear about the
+     * centre (it acts at the contact, r below); -T about the spin axis. */
+    const double fwx = pull * yy + fy * yx, fwy = -pull * yx + fy * yy;
+    const double sign = (k & 1) == 0 ? 1.0 : -1.0;
+    a[0] += fwx;
+    a[1] += fwy;
+    a[7] += N;
+    a[2] += sign * fwx;
+    a[3] += sign * fwy;
+    a[8] += sign * N;
+    const double rf = r * fy;
+    a[4] += rf * yy - T * ax;
+    a[5] += -rf * yx - T * ay;
+    a[6] += -T * az;
+}
+
+static PyObject *contact_apply(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *states, *params_obj, *hist_obj, *last_obj;
+    if (!PyArg_ParseTuple(args, "OOOO:apply", &states, &params_obj, &hist_obj, &last_obj))
+        return NULL;
+    wheel_state w[4];
+    if (read_states(states, w) < 0)
+        return NULL;
+    Py_buffer pv, hv, lv;
+    if (get_buffer(params_obj, &pv, P_COUNT, 0, "params") < 0)
+        return NULL;
+    if (get_buffer(hist_obj, &hv, 16, 1, "hist") < 0) {
+        PyBuffer_Release(&pv);
+        return NULL;
+    }
+    if (get_buffer(last_obj, &lv, 28, 1, "last") < 0) {
+        PyBuffer_Release(&pv);
+        PyBuffer_Release(&hv);
+        return NULL;
+    }
+    const double *P = pv.buf;
+    double *hist = hv.buf, *last = lv.buf;
+    double acc[2][9] = {{0.0}};
+    double torques[4];
+    for (int k = 0; k < 4; k++)
+        wheel_law(P, &w[k], hist, last, acc[k >> 1], k, &torques[k]);
+    PyBuffer_Release(&pv);
+    PyBuffer_Release(&hv);
+    PyBuffer_Release(&lv);
+
+    /* One force and one torque per axle: the wheel-centre forces moved to the axle
+     * centre C; their lever arms +-(p_L - p_R) / 2 give the torque. */
+    PyObject *ret = PyTuple_New(22);
+    if (ret == NULL)
+        return NULL;
+    Py_ssize_t slot = 0;
+    for (int axle = 0; axle < 2; axle++) {
+        const double *pl = w[2 * axle].p, *pr = w[2 * axle + 1].p;
+        const double *a = acc[axle];
+        const double lx = 0.5 * (pl[0] - pr[0]), ly = 0.5 * (pl[1] - pr[1]), lz = 0.5 * (pl[2] - pr[2]);
+        const double dfx = a[2], dfy = a[3], dfz = a[8];
+        const double values[9] = {
+            a[0], a[1], a[7],
+            0.5 * (pl[0] + pr[0]), 0.5 * (pl[1] + pr[1]), 0.5 * (pl[2] + pr[2]),
+            a[4] + ly * dfz - lz * dfy, a[5] + lz * dfx - lx * dfz, a[6] + lx * dfy - ly * dfx,
+        };
+        for (int i = 0; i < 9; i++)
+            PyTuple_SET_ITEM(ret, slot++, PyFloat_FromDouble(values[i]));
+    }
+    for (int k = 0; k < 4; k++)
+        PyTuple_SET_ITEM(ret, slot++, PyFloat_FromDouble(torques[k]));
+    return ret;
+}
+
+static PyMethodDef methods[] = {
+    {"apply", contact_apply, METH_VARARGS,
+     "apply(states, params, hist, last) -> per axle force, centre, torque; the 4 wheel torques"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_contact",
+    "The wheel-terrain contact law of plant/contact.py in C (same bits as the Python one).",
+    -1, methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__contact(void)
+{
+    PyObject *m = PyModule_Create(&module);
+    if (m != NULL && PyModule_AddIntConstant(m, "PARAM_COUNT", P_COUNT) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

@@ -1,0 +1,17 @@
+"""The one compiled part of cfmmr: the plant's wheel-terrain contact law in C
+(plant/_contact.c). Everything else is configured in pyproject.toml. Without a C
+compiler the plant falls back to the Python law, which gives the same bits
+(tests/plant/test_plant_contact_native.py), only slower."""
+from setuptools import Extension, setup
+
+setup(
+    ext_modules=[
+        Extension(
+            "cfmmr.plant._contact",
+            sources=["plant/_contact.c"],
+            # No fused multiply-add: the C law must round like the Python one.
+            extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off"],
+            optional=True,
+        )
+    ],
+)
