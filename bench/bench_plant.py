@@ -1,17 +1,22 @@
 """Plant cost: 60 s of simulated time at 100 Hz control, 1 kHz physics, N = 2, per
-terrain, for the plant as it is ("new": wheel-terrain contact law, geometric
-collision detection) and the plant before issue 11 ("old": PyBullet's rigid Coulomb
-contact and PyBullet self-collision), measured in the same run.
+terrain, for three configurations measured in the same run:
+
+  old   the plant before issue 11: PyBullet's rigid Coulomb contact, PyBullet
+        self-collision, the frame springs in PyBullet's PD plugin;
+  new   the default plant now: PyBullet's rigid contact, geometric collision
+        detection, the frame springs from Python (bit-identical to the plugin);
+  soil  the wheel-terrain law (plant/soil.py) with its normal force, applied by
+        plant/contact.py in C (plant/_contact.c): no wheel-ground contact in PyBullet.
 
 Run from the repository root:
-    .venv/bin/python bench/bench_plant.py [--seconds 60] [--repeat 2] [--configs old,new]
+    .venv/bin/python bench/bench_plant.py [--seconds 60] [--repeat 2] [--configs old,new,soil]
 
 The torques come from a wheel-speed P loop on the encoders (0.2 m/s S-turns), so the
 robot stays in the rock field and in the working regime. Prints microseconds per
 physics step (everything included: contact law, springs, torques, stepSimulation,
 sensing) and the real-time factor; best of --repeat runs, the configurations
-interleaved so that a change of the machine's load hits both (this VM's timings vary
-by ~15 %).
+interleaved so that a change of the machine's load hits all of them (this VM's
+timings vary by ~15 %). The ratios are against "old" of the same run.
 """
 from __future__ import annotations
 
@@ -25,9 +30,8 @@ from cfmmr.plant import INPUTS, CfmmrPlant, PlantModel
 WHEELS = ("axle1.theta_left", "axle1.theta_right", "axle2.theta_left", "axle2.theta_right")
 SLIPS = ("axle1.slip_left", "axle1.slip_right", "axle2.slip_left", "axle2.slip_right")
 TERRAINS = ("carpet", "sand", "sand_rock", "rough")
-# The plant before issue 11: PyBullet friction at the ground, self-collision on.
-CONFIGS = {"old": dict(contact="pybullet", self_collision=True), "new": {},
-           "soil": dict(contact="soil")}
+CONFIGS = {"old": dict(contact="pybullet", self_collision=True, springs="pd_plugin"),
+           "new": {}, "soil": dict(contact="soil")}
 
 
 def run(terrain: str, seconds: float, n_segments: int, physics_rate: float,
@@ -61,7 +65,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--n-segments", type=int, default=2)
     ap.add_argument("--physics-rate", type=float, default=DEFAULT.rates.physics_rate)
-    ap.add_argument("--configs", default="old,new",
+    ap.add_argument("--configs", default="old,new,soil",
                     help="comma-separated subset of: " + ", ".join(CONFIGS))
     ap.add_argument("--terrains", default=",".join(TERRAINS))
     args = ap.parse_args()
@@ -83,7 +87,7 @@ def main() -> None:
                     best[key] = result
     physics_steps = args.seconds * args.physics_rate
     print(f"{'terrain':<10} {'config':<6} {'us/physics step':>16} {'RTF':>6} {'rock steps':>11} "
-          f"{'mean |slip|':>12} {'vs carpet':>10} {'old / new':>10}")
+          f"{'mean |slip|':>12} {'vs carpet':>10} {'old / this':>10}")
     for name in configs:
         for terrain in terrains:
             wall, rocks, slip = best[(terrain, name)]

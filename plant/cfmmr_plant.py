@@ -22,7 +22,7 @@ from .contact import WheelTerrainContact
 from . import state as plant_state
 from .model import PlantModel
 from .sensors import StrainGauges, encoder_angle, pair_pose, rotate, yaw_of
-from .soil import TERRAIN_SURFACES
+from .soil import TERRAIN_SURFACES, BekkerSoil
 from .terrain import build_terrain, terrain_by_name
 from .urdf import RobotLayout, body_width, build_urdf
 
@@ -88,7 +88,8 @@ class CfmmrPlant:
                  control_rate: float = DEFAULT.rates.control_rate,
                  model: PlantModel | None = None,
                  parameters: Parameters = DEFAULT,
-                 contact: str | None = None) -> None:
+                 contact: str | None = None,
+                 shear_deformation_modulus: float | None = None) -> None:
         self._client = -1
         if contact is not None:   # the FMU's `contact` parameter: PlantModel.contact
             import dataclasses
@@ -125,6 +126,13 @@ class CfmmrPlant:
         self._r_w, self._d = g.wheel_radius, g.half_axle_length
         # The wheel-terrain law (None: PyBullet's rigid Coulomb contact).
         self.surface = TERRAIN_SURFACES[self.terrain.name] if model.contact == "soil" else None
+        if shear_deformation_modulus is not None:
+            # A user's own sand: Janosi-Hanamoto's K instead of the published one.
+            k = _check_real("shear_deformation_modulus", shear_deformation_modulus)
+            if k <= 0:
+                raise ValueError(f"shear_deformation_modulus must be positive, got {shear_deformation_modulus!r}")
+            if isinstance(self.surface, BekkerSoil):
+                self.surface = replace(self.surface, K=k)
         self._geometry = CollisionGeometry(
             g.wheel_radius, (g.body_length / 2.0, body_width(parameters) / 2.0, g.body_height / 2.0),
             g.ground_clearance + g.body_height / 2.0 - g.wheel_radius, _COLLISION_MARGIN)
@@ -444,7 +452,7 @@ class CfmmrPlant:
     def _config_key(self) -> tuple:
         # Rocks and bumps follow from the seed and the spawn pose they keep clear of.
         return (self.terrain.name, self.seed, self.model, self.physics_rate, self.parameters,
-                self._build_pose)
+                self._build_pose, self.surface)
 
     def get_state(self) -> bytes:
         """Snapshot as plain data (plant/state.py, no pickle): the Bullet world

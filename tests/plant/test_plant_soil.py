@@ -9,6 +9,7 @@ from scipy.integrate import quad
 from plant_helpers import DT, L, P, R_W, SLIPS, odometry_error, torques
 from cfmmr.plant import CfmmrPlant
 from cfmmr.plant._pybullet import pb
+from cfmmr.plant.soil import LETE_SAND
 
 B = P.geometry.wheel_width
 G = 9.81
@@ -118,6 +119,23 @@ def test_slip_angle_gives_the_predicted_lateral_force(beta_deg, slip):
         assert w["lateral_force"] < 0                   # against the side-slip (+y)
         assert w["lateral_force"] == pytest.approx(lateral, rel=0.05)
         assert w["drawbar_pull"] == pytest.approx(pull, rel=0.05, abs=0.01)
+
+
+@pytest.mark.parametrize("K", [0.002, 0.03])
+def test_a_users_shear_deformation_modulus_replaces_the_published_one(K):
+    # The plant's shear_deformation_modulus (an FMU parameter): a smaller K builds
+    # the shear over a shorter slip, the same integrals with the user's K.
+    v, slip = 0.1, 0.1
+    with CfmmrPlant(contact="soil", terrain="sand", x0=0.0, y0=0.0, shear_deformation_modulus=K) as plant:
+        wheels = _hold(plant, v, v / (R_W * (1 - slip)))
+        soil = plant.surface
+    assert soil.K == K and soil.k_phi == LETE_SAND.k_phi       # only K changes
+    for w in wheels:
+        pull, _, torque = _reference(soil, w["load"], slip)
+        assert w["drawbar_pull"] == pytest.approx(pull, rel=0.05, abs=0.01)
+        assert w["torque"] == pytest.approx(torque, rel=0.05)
+    with pytest.raises(ValueError, match="shear_deformation_modulus must be positive"):
+        CfmmrPlant(contact="soil", terrain="sand", shear_deformation_modulus=0.0)
 
 
 @pytest.mark.parametrize("slip", [0.002, 0.01, 0.05, 0.3])

@@ -40,6 +40,10 @@ SPEC = ModelSpec(
               "wheel-ground contact: pybullet (rigid Coulomb, the default) or soil (the wheel-terrain law "
               "of plant/soil.py: Bekker/Janosi-Hanamoto sand, creep-curve carpet; docs/plant.md)",
               allowed=("pybullet", "soil"), contract=False),
+        param("shear_deformation_modulus", "Real", 0.0, "m",
+              "Janosi-Hanamoto shear deformation modulus K of the sand with contact = soil; "
+              "0 = the published value of the terrain's soil (docs/plant.md)",
+              contract=False, omit_if=0.0, min=0.0),
         param("seed", "Integer", 0, "", "seed of all randomness (rocks, sensor noise)", min=0),
         param("x0", "Real", P.task.x0, "m", "initial x of R (frame straight)"),
         param("y0", "Real", P.task.y0, "m", "initial y of R (frame straight)"),
