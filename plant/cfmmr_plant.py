@@ -11,6 +11,7 @@ import math
 import os
 import tempfile
 from dataclasses import replace
+from operator import itemgetter
 from typing import Any, Mapping
 
 import numpy as np
@@ -21,7 +22,7 @@ from .collision import CollisionGeometry
 from .contact import WheelTerrainContact
 from . import state as plant_state
 from .model import PlantModel
-from .sensors import StrainGauges, encoder_angle, pair_pose, rotate, yaw_of
+from .sensors import TWO_PI, NormalStream, StrainGauges, axle_frame, axle_vectors, pair_pose_values
 from .soil import TERRAIN_SURFACES
 from .terrain import build_terrain, terrain_by_name
 from .urdf import RobotLayout, body_width, build_urdf
@@ -47,8 +48,7 @@ def _wheel_centres(axles: tuple, d: float) -> list[tuple[float, float, float]]:
     """Wheel centres (axle1 left, right, axle2 left, right) from the axle poses."""
     centres = []
     for pos, quat in axles:
-        for sign in (1.0, -1.0):
-            rx, ry, rz = rotate(quat, (0.0, sign * d, 0.0))
+        for rx, ry, rz in axle_vectors(quat, d)[1:]:
             centres.append((pos[0] + rx, pos[1] + ry, pos[2] + rz))
     return centres
 
@@ -128,6 +128,7 @@ class CfmmrPlant:
         self._geometry = CollisionGeometry(
             g.wheel_radius, (g.body_length / 2.0, body_width(parameters) / 2.0, g.body_height / 2.0),
             g.ground_clearance + g.body_height / 2.0 - g.wheel_radius, _COLLISION_MARGIN)
+        self._clear_distance_sq = self._geometry.clear_distance(self._d) ** 2
         self._gauges = StrainGauges(model.n_segments, parameters.frame.thickness,
                                     g.frame_length, self.gauge_positions)
         self._strain_names = tuple(f"strain{j + 1}" for j in range(len(self.gauge_positions)))
@@ -171,7 +172,7 @@ class CfmmrPlant:
         pb.setGravity(0.0, 0.0, -self.model.gravity, physicsClientId=c)
         streams = np.random.SeedSequence(self.seed).spawn(3)
         rock_rng = np.random.Generator(np.random.PCG64(streams[0]))
-        self._noise_rng = np.random.Generator(np.random.PCG64(streams[1]))
+        self._noise = NormalStream(np.random.Generator(np.random.PCG64(streams[1])))
         self._enc_phase = tuple(float(u) for u in
                                 np.random.Generator(np.random.PCG64(streams[2])).uniform(0.0, 1.0, 4))
 
@@ -237,6 +238,11 @@ class CfmmrPlant:
         self._c = [self.model.spring_damping * k for k in self._k]
         self._front = link_by_name[lay.front_axle_link]
         self._sensed_idx = self._wheel_idx + self._frame_idx
+        # Where the bending and twist angles sit in getJointStates(self._sensed_idx)
+        # (a layout has N + 1 >= 2 bending joints, so itemgetter returns a tuple).
+        n_wheels = len(self._wheel_idx)
+        self._bend_of = itemgetter(*(n_wheels + i for i in self._bend_pos))
+        self._twist_sensed = [n_wheels + i for i in self._twist_pos]
         wl = [link_by_name[n] for n in lay.wheel_links]
         self._wheel_links = wl
         # Collision pairs: a wheel of one axle with the other axle or its wheels.
@@ -357,66 +363,97 @@ class CfmmrPlant:
 
     # ------------------------------------------------------------------ sensing
     def _measure(self) -> dict[str, float | bool]:
-        c, body, r_w, d = self._client, self._body, self._r_w, self._d
-        p2, q2 = pb.getBasePositionAndOrientation(body, physicsClientId=c)
-        v2, w2 = pb.getBaseVelocity(body, physicsClientId=c)
-        ls = pb.getLinkState(body, self._front, computeLinkVelocity=1,
-                             computeForwardKinematics=1, physicsClientId=c)
+        """The outputs now, once per control step.
+
+        The operations and their order are those of the sensor models in
+        plant/sensors.py (encoder_angle, yaw_of, pair_pose, rotate) and of
+        plant/collision.py, so every output keeps its bits; tests/plant/
+        test_plant_measure_fast.py holds the plain version as its oracle. The speed
+        comes from inlining them, computing each wheel offset once for both the slip
+        and the collision test, C-level column picks, positional PyBullet arguments
+        and skipping the collision test while the axles are provably apart.
+        """
+        c, body, r_w = self._client, self._body, self._r_w
+        # Positional arguments, keyword parsing is a measurable share of each call:
+        # (body, physicsClientId); getLinkState(body, link, computeLinkVelocity,
+        # computeForwardKinematics, physicsClientId).
+        p2, q2 = pb.getBasePositionAndOrientation(body, c)
+        v2, w2 = pb.getBaseVelocity(body, c)
+        ls = pb.getLinkState(body, self._front, 1, 1, c)
         p1, q1, v1, w1 = ls[4], ls[5], ls[6], ls[7]
-        states = pb.getJointStates(body, self._sensed_idx, physicsClientId=c)
-        phi1, phi2 = yaw_of(q1), yaw_of(q2)
-        pair = pair_pose(p1[0], p1[1], phi1, p2[0], p2[1], phi2)
+        states = pb.getJointStates(body, self._sensed_idx, c)
+        columns = zip(*states)
+        q, qdot = next(columns), next(columns)       # joint positions, rates
+        phi1, fwd1, left1, right1 = axle_frame(q1, self._d)
+        phi2, fwd2, left2, right2 = axle_frame(q2, self._d)
+        x_R, y_R, phi_R, gamma, off_tracking, psi1, psi2 = pair_pose_values(
+            p1[0], p1[1], phi1, p2[0], p2[1], phi2)
 
-        out: dict[str, float | bool] = {}
+        # encoder_angle, inlined: TWO_PI / cpr * floor(theta cpr / TWO_PI + phase).
         cpr, phase = self.encoder_cpr, self._enc_phase
-        for j in range(4):
-            out[_WHEEL_OUT[j]] = encoder_angle(states[j][0], phase[j], cpr)
-        frame_q = [s[0] for s in states[4:]]
-        strains = self._gauges.strains([frame_q[i] for i in self._bend_pos])
+        pitch = TWO_PI / cpr
+        out: dict[str, float | bool] = {
+            "axle1.theta_left": pitch * math.floor(q[0] * cpr / TWO_PI + phase[0]),
+            "axle1.theta_right": pitch * math.floor(q[1] * cpr / TWO_PI + phase[1]),
+            "axle2.theta_left": pitch * math.floor(q[2] * cpr / TWO_PI + phase[2]),
+            "axle2.theta_right": pitch * math.floor(q[3] * cpr / TWO_PI + phase[3]),
+        }
+        strains = self._gauges.strains(self._bend_of(q))
         if self.strain_noise > 0:
-            noise = self._noise_rng.standard_normal(len(strains))
-            strains = [s + self.strain_noise * float(e) for s, e in zip(strains, noise)]
-        for name, s in zip(self._strain_names, strains):
-            out[name] = s
-        out.update({"axle1.x": p1[0], "axle1.y": p1[1], "axle1.phi": phi1,
-                    "axle2.x": p2[0], "axle2.y": p2[1], "axle2.phi": phi2,
-                    "x_R": pair.x_R, "y_R": pair.y_R, "phi_R": pair.phi_R,
-                    "off_tracking": pair.off_tracking})
+            sigma = self.strain_noise
+            strains = [s + sigma * e for s, e in zip(strains, self._noise.take(len(strains)))]
+        out.update(zip(self._strain_names, strains))
+        out["axle1.x"], out["axle1.y"], out["axle1.phi"] = p1[0], p1[1], phi1
+        out["axle2.x"], out["axle2.y"], out["axle2.phi"] = p2[0], p2[1], phi2
+        out["x_R"], out["y_R"], out["phi_R"], out["off_tracking"] = x_R, y_R, phi_R, off_tracking
 
-        # Wheel centres and longitudinal slip of each wheel (planar rolling speed
-        # r_w * joint rate against the centre velocity along the axle heading).
-        centres = _wheel_centres(((p1, q1), (p2, q2)), d)
-        for axle, (pos, quat, lin, ang) in enumerate(((p1, q1, v1, w1), (p2, q2, v2, w2))):
-            fwd = rotate(quat, (1.0, 0.0, 0.0))
-            for side, sign in enumerate((1.0, -1.0)):
-                rx, ry, rz = rotate(quat, (0.0, sign * d, 0.0))
-                vx = lin[0] + ang[1] * rz - ang[2] * ry
-                vy = lin[1] + ang[2] * rx - ang[0] * rz
-                vz = lin[2] + ang[0] * ry - ang[1] * rx
-                v_long = vx * fwd[0] + vy * fwd[1] + vz * fwd[2]
-                v_roll = r_w * states[2 * axle + side][1]
-                denom = max(abs(v_roll), abs(v_long), _SLIP_SPEED_FLOOR)
-                out[_SLIP_OUT[2 * axle + side]] = (v_roll - v_long) / denom
+        # Longitudinal slip of each wheel: planar rolling speed r_w * joint rate against
+        # the wheel centre's velocity v + w x r along the axle heading.
+        offsets = (left1, right1, left2, right2)
+        k = 0
+        for (l0, l1, l2), (a0, a1, a2), (f0, f1, f2), wheels in (
+                (v1, w1, fwd1, offsets[:2]), (v2, w2, fwd2, offsets[2:])):
+            for rx, ry, rz in wheels:
+                vx = l0 + a1 * rz - a2 * ry
+                vy = l1 + a2 * rx - a0 * rz
+                vz = l2 + a0 * ry - a1 * rx
+                v_long = vx * f0 + vy * f1 + vz * f2
+                v_roll = r_w * qdot[k]
+                # max(abs(v_roll), abs(v_long), floor), spelt out: the same comparisons.
+                denom = abs(v_roll)
+                speed = abs(v_long)
+                if speed > denom:
+                    denom = speed
+                if _SLIP_SPEED_FLOOR > denom:
+                    denom = _SLIP_SPEED_FLOOR
+                out[_SLIP_OUT[k]] = (v_roll - v_long) / denom
+                k += 1
 
         if not self._collision:
-            if self._geometry.collides(centres, (p1, q1), (p2, q2)):
-                self._collision = True
-            elif self.model.self_collision:
+            dx, dy, dz = p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2]
+            # Beyond clear_distance collides() is provably False (its proof); a nan
+            # fails the comparison and takes the full test.
+            if not dx * dx + dy * dy + dz * dz > self._clear_distance_sq:
+                centres = [(p[0] + rx, p[1] + ry, p[2] + rz)
+                           for p, (rx, ry, rz) in zip((p1, p1, p2, p2), offsets)]
+                self._collision = self._geometry.collides(centres, (p1, q1), (p2, q2))
+            if not self._collision and self.model.self_collision:
                 pairs = self._collision_pairs
-                for cp in pb.getContactPoints(body, body, physicsClientId=c):
+                # (bodyA, bodyB, linkIndexA, linkIndexB, physicsClientId); -2: any link.
+                for cp in pb.getContactPoints(body, body, -2, -2, c):
                     if (cp[3], cp[4]) in pairs:
                         self._collision = True
                         break
         rock_contacts = 0
         if self._rock_body is not None:
-            rock_contacts = len(pb.getContactPoints(body, self._rock_body, physicsClientId=c))
+            rock_contacts = len(pb.getContactPoints(body, self._rock_body, -2, -2, c))
             if rock_contacts:
                 self._rock_strike_steps += 1
         out["collision"] = self._collision
-        out["gamma"] = pair.gamma
-        out["axle1.psi"] = pair.psi1
-        out["axle2.psi"] = pair.psi2
-        out["frame_twist"] = sum(frame_q[i] for i in self._twist_pos)
+        out["gamma"] = gamma
+        out["axle1.psi"] = psi1
+        out["axle2.psi"] = psi2
+        out["frame_twist"] = sum(map(q.__getitem__, self._twist_sensed))
         out["rock_contacts"] = float(rock_contacts)
         out["rock_strike_steps"] = float(self._rock_strike_steps)
         return out
@@ -461,7 +498,7 @@ class CfmmrPlant:
         contact = None if self._contact is None else [list(part) for part in self._contact.get_state()]
         return plant_state.encode(_STATE_VERSION, {
             "config": repr(self._config_key()),
-            "rng": self._noise_rng.bit_generator.state, "enc_phase": list(self._enc_phase),
+            "rng": self._noise.state, "enc_phase": list(self._enc_phase),
             "ticks": self._ticks, "tau": list(self._tau),
             "external": [[link, list(vec)] for link, vec in self._external.items()],
             "collision": self._collision, "rock_strike_steps": self._rock_strike_steps,
@@ -483,7 +520,7 @@ class CfmmrPlant:
             pb.restoreState(fileName=path, physicsClientId=self._client)
         finally:
             os.unlink(path)
-        self._noise_rng.bit_generator.state = s["rng"]
+        self._noise.state = s["rng"]
         self._enc_phase = tuple(float(u) for u in s["enc_phase"])
         self._ticks = int(s["ticks"])
         self._tau = list(s["tau"])

@@ -22,6 +22,10 @@ from .sensors import rotate
 Vec = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
+# Added to CollisionGeometry.clear_distance: far over the float rounding of gaps()
+# (see there), and far below any approach worth resolving.
+_CLEAR_SLACK = 1e-6
+
 
 @dataclass(frozen=True)
 class CollisionGeometry:
@@ -54,6 +58,32 @@ class CollisionGeometry:
         body = min(self.sphere_box_gap(centres[0], *axle2), self.sphere_box_gap(centres[1], *axle2),
                    self.sphere_box_gap(centres[2], *axle1), self.sphere_box_gap(centres[3], *axle1))
         return same, cross, body
+
+    def clear_distance(self, wheel_offset: float) -> float:
+        """Distance [m] between the axle origins C1, C2 beyond which collides() is
+        False for wheel centres at wheel_offset (the half axle length d) from their
+        own axle's origin: the plant skips the test per step when |C1 - C2| exceeds it.
+
+        Proof. (1) Wheel pairs: |c_a - c_b| >= D - 2 d (triangle inequality), so the
+        same-side gap >= D - 2 d - 2 r_w >= margin and the cross gap >= 0 when
+        D >= 2 d + 2 r_w + max(margin, 0). (2) Boxes: the box of axle j is centred
+        at C_j + R (0, 0, box_z), |box_z| from C_j (R a rotation), and its points lie
+        within |h| (the half-extent vector's length) of that centre; a wheel centre c
+        of the other axle has |c - C_j| >= D - d, so it is at least
+        D - d - |box_z| - |h| from every box point and sphere_box_gap (distance to
+        the box minus r_w) >= D - d - (r_w + |box_z| + |h|) > 0 when
+        D > d + r_w + |box_z| + |h|. The larger of the two, plus _CLEAR_SLACK.
+        Floats: the computed gaps depart from these real-number bounds only by
+        rounding (a few dozen operations; on coordinates below 1e6 m each errs by
+        < 1e-10 m) and by the norm error delta = | |q|^2 - 1 | of PyBullet's
+        quaternions (~1e-15), which scales the rotated offsets by 1 +- 2 delta: for
+        delta < 1e-9 together far below the 1e-6 m slack. Checked against gaps() on
+        random and grazing poses: tests/plant/test_plant_measure_fast.py.
+        """
+        hx, hy, hz = self.half_extents
+        wheels = 2.0 * wheel_offset + 2.0 * self.wheel_radius + max(self.same_side_margin, 0.0)
+        box = wheel_offset + self.wheel_radius + abs(self.box_z) + math.sqrt(hx * hx + hy * hy + hz * hz)
+        return max(wheels, box) + _CLEAR_SLACK
 
     def collides(self, centres: list[Vec], axle1: tuple[Vec, Quat], axle2: tuple[Vec, Quat]) -> bool:
         same, cross, body = self.gaps(centres, axle1, axle2)

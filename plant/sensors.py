@@ -8,10 +8,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import add, itemgetter, mul
+from typing import Any, Callable
+
+import numpy as np
 
 from ..components.angles import wrap_angle
 
 TWO_PI = 2.0 * math.pi
+_PI = math.pi
 
 
 # The one angle wrap of the project (algorithms.md 1), re-exported under the
@@ -32,8 +37,10 @@ def encoder_angle(theta: float, phase: float, cpr: int) -> float:
 def yaw_of(quaternion: tuple[float, float, float, float]) -> float:
     """Heading of the body x axis projected on the ground plane [rad]."""
     x, y, z, w = quaternion
-    # atan2 is in [-pi, pi]; the wrap maps -pi to +pi, the closed end of (-pi, pi].
-    return wrap_angle(math.atan2(2.0 * (x * y + z * w), 1.0 - 2.0 * (y * y + z * z)))
+    # atan2 is in [-pi, pi]; the wrap maps -pi to +pi, the closed end of (-pi, pi]
+    # (its identity branch inlined: this runs twice per control step).
+    a = math.atan2(2.0 * (x * y + z * w), 1.0 - 2.0 * (y * y + z * z))
+    return a if -_PI < a <= _PI else wrap_angle(a)
 
 
 def rotate(quaternion: tuple[float, float, float, float],
@@ -44,6 +51,67 @@ def rotate(quaternion: tuple[float, float, float, float],
     # v + 2 q x (q x v + w v), q = (x, y, z)
     cx, cy, cz = y * vz - z * vy + w * vx, z * vx - x * vz + w * vy, x * vy - y * vx + w * vz
     return (vx + 2.0 * (y * cz - z * cy), vy + 2.0 * (z * cx - x * cz), vz + 2.0 * (x * cy - y * cx))
+
+
+def axle_vectors(quaternion: tuple[float, float, float, float], d: float
+                 ) -> tuple[tuple[float, float, float], tuple[float, float, float],
+                            tuple[float, float, float]]:
+    """rotate(q, (1, 0, 0)), rotate(q, (0, d, 0)) and rotate(q, (0, -d, 0)): an axle's
+    heading and its left and right wheel offsets, bit for bit as rotate gives them
+    (tests/plant/test_plant_measure_fast.py).
+
+    rotate's operations in rotate's order with the literal components put in; only
+    the products that are the same operation on the same operands (q_i * 0.0) are
+    shared. Nothing is simplified algebraically (0.0 + a, y * 0.0 - z * s, ...): that
+    would change signed zeros and nan propagation.
+    """
+    x, y, z, w = quaternion
+    x0, y0, z0, w0 = x * 0.0, y * 0.0, z * 0.0, w * 0.0
+    # (1, 0, 0)
+    cx, cy, cz = y0 - z0 + w * 1.0, z * 1.0 - x0 + w0, x0 - y * 1.0 + w0
+    fwd = (1.0 + 2.0 * (y * cz - z * cy), 0.0 + 2.0 * (z * cx - x * cz), 0.0 + 2.0 * (x * cy - y * cx))
+    # (0, s, 0), s = +d then -d (rotate's callers pass sign * d, = +-d exactly)
+    s = 1.0 * d
+    cx, cy, cz = y0 - z * s + w0, z0 - x0 + w * s, x * s - y0 + w0
+    left = (0.0 + 2.0 * (y * cz - z * cy), s + 2.0 * (z * cx - x * cz), 0.0 + 2.0 * (x * cy - y * cx))
+    s = -1.0 * d
+    cx, cy, cz = y0 - z * s + w0, z0 - x0 + w * s, x * s - y0 + w0
+    right = (0.0 + 2.0 * (y * cz - z * cy), s + 2.0 * (z * cx - x * cz), 0.0 + 2.0 * (x * cy - y * cx))
+    return fwd, left, right
+
+
+def axle_frame(quaternion: tuple[float, float, float, float], d: float
+               ) -> tuple[float, tuple[float, float, float], tuple[float, float, float],
+                          tuple[float, float, float]]:
+    """(yaw_of(q), *axle_vectors(q, d)) in fewer operations, bit for bit the same
+    (tests/plant/test_plant_measure_fast.py): the plant's per-step path.
+
+    Why the bits agree, for finite q and d: q_i * 0.0 is a zero, and a zero added to
+    or subtracted from a nonzero number leaves its bits alone, so each of rotate's
+    c-terms has the value of its one remaining product (cz = x*d - y*0 + w*0 is
+    x*d), up to the sign of a zero. No later value depends on a zero's sign (a
+    product with a zero is a zero, a sum with a nonzero term is that term) and every
+    component ends in 0.0 + t, 1.0 + t or +-d + t, which drops it. Negations are
+    exact (a*(-b) = -(a*b), a - (-b) = a + b, -a + b = -(a - b)), so the right
+    offset reuses the left one's products, and the heading shares yaw_of's sums.
+    Overflow, which would bring inf - inf and nan signs in, is ruled out by the
+    guard (every |q_i| < 2, 0 < d < 1e150); whatever fails it (nan, inf, a huge
+    quaternion or offset) takes rotate's literal operations.
+    """
+    x, y, z, w = quaternion
+    b = y * y + z * z
+    if x * x + w * w + b < 4.0 and 0.0 < d < 1e150:      # nan fails both
+        a = x * y + z * w
+        fx = 1.0 - 2.0 * b
+        yaw = math.atan2(2.0 * a, fx)
+        if not -_PI < yaw <= _PI:
+            yaw = wrap_angle(yaw)
+        xd, zd, wd = x * d, z * d, w * d
+        u, v, t = y * xd - z * wd, z * zd + x * xd, x * wd + y * zd
+        return (yaw, (fx, 0.0 + 2.0 * a, 0.0 + 2.0 * (x * z - y * w)),
+                (0.0 + 2.0 * u, d - 2.0 * v, 0.0 + 2.0 * t),
+                (0.0 - 2.0 * u, 2.0 * v - d, 0.0 - 2.0 * t))
+    return (yaw_of(quaternion), *axle_vectors(quaternion, d))
 
 
 @dataclass(frozen=True)
@@ -59,14 +127,42 @@ class PairPose:
     psi2: float
 
 
+def pair_pose_values(x1: float, y1: float, phi1: float, x2: float, y2: float, phi2: float
+                     ) -> tuple[float, float, float, float, float, float, float]:
+    """pair_pose's fields as a plain tuple (x_R, y_R, phi_R, gamma, off_tracking, psi1,
+    psi2): the plant's per-step path, without building the frozen dataclass. Each
+    wrap's identity branch is inlined (wrap_angle returns an angle already in
+    (-pi, pi] unchanged; a nan fails the test and goes through wrap)."""
+    a = phi1 - phi2
+    if not -_PI < a <= _PI:
+        a = wrap(a)
+    phi_r = phi2 + a / 2.0
+    if not -_PI < phi_r <= _PI:
+        phi_r = wrap(phi_r)
+    gamma = math.atan2(y1 - y2, x1 - x2)
+    off, psi1, psi2 = gamma - phi_r, phi1 - phi_r, phi2 - phi_r
+    if not -_PI < off <= _PI:
+        off = wrap(off)
+    if not -_PI < psi1 <= _PI:
+        psi1 = wrap(psi1)
+    if not -_PI < psi2 <= _PI:
+        psi2 = wrap(psi2)
+    return 0.5 * (x1 + x2), 0.5 * (y1 + y2), phi_r, gamma, off, psi1, psi2
+
+
 def pair_pose(x1: float, y1: float, phi1: float, x2: float, y2: float, phi2: float) -> PairPose:
     """R = (C1 + C2)/2, phi_R = phi_2 + wrap(phi_1 - phi_2)/2 (circular mean),
     gamma = heading of the chord C2 -> C1, Delta = wrap(gamma - phi_R),
     psi_i = wrap(phi_i - phi_R)."""
-    phi_r = wrap(phi2 + wrap(phi1 - phi2) / 2.0)
-    gamma = math.atan2(y1 - y2, x1 - x2)
-    return PairPose(0.5 * (x1 + x2), 0.5 * (y1 + y2), phi_r, gamma, wrap(gamma - phi_r),
-                    wrap(phi1 - phi_r), wrap(phi2 - phi_r))
+    return PairPose(*pair_pose_values(x1, y1, phi1, x2, y2, phi2))
+
+
+def _picker(indices: list[int]) -> Callable[[list[float]], tuple[float, ...]]:
+    """seq -> tuple(seq[i] for i in indices), in C for two or more indices
+    (itemgetter of one index returns the bare item, of none it cannot be built)."""
+    if len(indices) >= 2:
+        return itemgetter(*indices)
+    return lambda seq: tuple(seq[i] for i in indices)
 
 
 class StrainGauges:
@@ -94,11 +190,64 @@ class StrainGauges:
             w = u - j
             stations.append((j, 1.0 - w, w))
         self._stations = tuple(stations)
+        # The stations' columns, for strains().
+        self._at_j = _picker([j for j, _, _ in stations])
+        self._at_j1 = _picker([j + 1 for j, _, _ in stations])
+        self._wa = tuple(wa for _, wa, _ in stations)
+        self._wb = tuple(wb for _, _, wb in stations)
 
     def node_strains(self, bend_angles: list[float] | tuple[float, ...]) -> list[float]:
         return [a * g for a, g in zip(bend_angles, self._node_gain)]
 
     def strains(self, bend_angles: list[float] | tuple[float, ...]) -> list[float]:
         """Noise-free strains at the stations, from the N + 1 bending-joint angles."""
-        node = self.node_strains(bend_angles)
-        return [wa * node[j] + wb * node[j + 1] for j, wa, wb in self._stations]
+        # node_strains, then wa * node[j] + wb * node[j + 1] per station, as C-level
+        # maps (this runs every control step; the same products and sums).
+        node = list(map(mul, bend_angles, self._node_gain))
+        return list(map(add, map(mul, self._wa, self._at_j(node)),
+                        map(mul, self._wb, self._at_j1(node))))
+
+
+class NormalStream:
+    """Standard normal numbers of a numpy Generator, drawn ahead in blocks.
+
+    Generator.standard_normal draws its numbers one after another from the bit
+    stream and carries nothing over between calls, so a block handed out in slices
+    gives the same numbers in the same order as one call per request (tests/plant/
+    test_plant_measure_fast.py), while a call per control step costs more than the
+    strain arithmetic it feeds. `state` is the bit generator's state as if only the
+    numbers handed out so far had been drawn, so a snapshot restores exactly.
+    """
+
+    def __init__(self, generator: np.random.Generator, block: int = 1024) -> None:
+        self._gen = generator
+        self._block = block
+        self._start: dict[str, Any] = generator.bit_generator.state   # before _buf[0]
+        self._buf: list[float] = []
+        self._pos = 0
+
+    def take(self, n: int) -> list[float]:
+        """The next n numbers."""
+        pos, end = self._pos, self._pos + n
+        if end > len(self._buf):
+            self._start = self.state
+            self._buf = self._buf[pos:] + self._gen.standard_normal(max(self._block, n)).tolist()
+            pos, end = 0, n
+        self._pos = end
+        return self._buf[pos:end]
+
+    @property
+    def state(self) -> dict[str, Any]:
+        """The bit generator's state after the numbers taken so far."""
+        if self._pos == len(self._buf):
+            return self._gen.bit_generator.state
+        replay = np.random.Generator(type(self._gen.bit_generator)(0))
+        replay.bit_generator.state = self._start
+        replay.standard_normal(self._pos)
+        return replay.bit_generator.state
+
+    @state.setter
+    def state(self, value: dict[str, Any]) -> None:
+        self._gen.bit_generator.state = value
+        self._start = self._gen.bit_generator.state
+        self._buf, self._pos = [], 0
