@@ -12,7 +12,7 @@ import os
 import tempfile
 from dataclasses import replace
 from operator import itemgetter
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 from ._pybullet import pb
@@ -22,11 +22,12 @@ from .collision import CollisionGeometry
 from .contact import WheelTerrainContact
 from . import state as plant_state
 from .model import PlantModel
-from .sensors import TWO_PI, NormalStream, StrainGauges, axle_frame, axle_vectors, pair_pose_values
+from .sensors import TWO_PI, NormalStream, StrainGauges, axle_motion, axle_vectors, pair_pose_values
 from .soil import TERRAIN_SURFACES
 from .terrain import build_terrain, terrain_by_name
 from .urdf import RobotLayout, body_width, build_urdf
 
+_floor = math.floor
 INPUTS = ("axle1.tau_left", "axle1.tau_right", "axle2.tau_left", "axle2.tau_right")
 _WHEEL_OUT = ("axle1.theta_left", "axle1.theta_right", "axle2.theta_left", "axle2.theta_right")
 _SLIP_OUT = ("axle1.slip_left", "axle1.slip_right", "axle2.slip_left", "axle2.slip_right")
@@ -37,8 +38,6 @@ OUTPUTS = (_WHEEL_OUT + ("strain1", "strain2", "strain3", "strain4", "strain5",
                          "x_R", "y_R", "phi_R", "off_tracking", "collision"))
 DIAGNOSTICS = (_SLIP_OUT + ("gamma", "axle1.psi", "axle2.psi", "frame_twist", "rock_contacts",
                             "rock_strike_steps"))
-# Below this speed the slip ratio's denominator is held, so a wheel at rest reads 0.
-_SLIP_SPEED_FLOOR = 0.01
 # Geometric collision margin of algorithms.md 8: same-side wheel centres < 2 r_w + 1 cm.
 _COLLISION_MARGIN = 0.01
 _STATE_VERSION = 2
@@ -51,6 +50,14 @@ def _wheel_centres(axles: tuple, d: float) -> list[tuple[float, float, float]]:
         for rx, ry, rz in axle_vectors(quat, d)[1:]:
             centres.append((pos[0] + rx, pos[1] + ry, pos[2] + rz))
     return centres
+
+
+def _picker(indices: list[int]) -> Callable[[tuple], tuple]:
+    """seq -> tuple(seq[i] for i in indices), in C (itemgetter of one index returns
+    the bare item and of none cannot be built, a slice covers both)."""
+    if len(indices) >= 2:
+        return itemgetter(*indices)
+    return itemgetter(slice(indices[0], indices[0] + 1) if indices else slice(0, 0))
 
 
 def _check_real(name: str, value: Any) -> float:
@@ -238,11 +245,10 @@ class CfmmrPlant:
         self._c = [self.model.spring_damping * k for k in self._k]
         self._front = link_by_name[lay.front_axle_link]
         self._sensed_idx = self._wheel_idx + self._frame_idx
-        # Where the bending and twist angles sit in getJointStates(self._sensed_idx)
-        # (a layout has N + 1 >= 2 bending joints, so itemgetter returns a tuple).
+        # The bending and the twist angles among getJointStates(self._sensed_idx).
         n_wheels = len(self._wheel_idx)
-        self._bend_of = itemgetter(*(n_wheels + i for i in self._bend_pos))
-        self._twist_sensed = [n_wheels + i for i in self._twist_pos]
+        self._bend_of = _picker([n_wheels + i for i in self._bend_pos])
+        self._twist_of = _picker([n_wheels + i for i in self._twist_pos])
         wl = [link_by_name[n] for n in lay.wheel_links]
         self._wheel_links = wl
         # Collision pairs: a wheel of one axle with the other axle or its wheels.
@@ -366,26 +372,25 @@ class CfmmrPlant:
         """The outputs now, once per control step.
 
         The operations and their order are those of the sensor models in
-        plant/sensors.py (encoder_angle, yaw_of, pair_pose, rotate) and of
-        plant/collision.py, so every output keeps its bits; tests/plant/
+        plant/sensors.py (encoder_angle, yaw_of, pair_pose, rotate, StrainGauges) and
+        of plant/collision.py, so every output keeps its bits; tests/plant/
         test_plant_measure_fast.py holds the plain version as its oracle. The speed
-        comes from inlining them, computing each wheel offset once for both the slip
-        and the collision test, C-level column picks, positional PyBullet arguments
-        and skipping the collision test while the axles are provably apart.
+        comes from inlining them (axle_motion), computing each wheel offset once for
+        the slip and the collision test, drawing the gauge noise in blocks,
+        positional PyBullet arguments and skipping the collision test while the axles
+        are provably apart.
         """
-        c, body, r_w = self._client, self._body, self._r_w
+        c, body, d, r_w = self._client, self._body, self._d, self._r_w
         # Positional arguments, keyword parsing is a measurable share of each call:
         # (body, physicsClientId); getLinkState(body, link, computeLinkVelocity,
         # computeForwardKinematics, physicsClientId).
         p2, q2 = pb.getBasePositionAndOrientation(body, c)
         v2, w2 = pb.getBaseVelocity(body, c)
-        ls = pb.getLinkState(body, self._front, 1, 1, c)
-        p1, q1, v1, w1 = ls[4], ls[5], ls[6], ls[7]
-        states = pb.getJointStates(body, self._sensed_idx, c)
-        columns = zip(*states)
+        _, _, _, _, p1, q1, v1, w1 = pb.getLinkState(body, self._front, 1, 1, c)
+        columns = zip(*pb.getJointStates(body, self._sensed_idx, c))
         q, qdot = next(columns), next(columns)       # joint positions, rates
-        phi1, fwd1, left1, right1 = axle_frame(q1, self._d)
-        phi2, fwd2, left2, right2 = axle_frame(q2, self._d)
+        phi1, slip1l, slip1r, left1, right1 = axle_motion(q1, d, v1, w1, r_w, qdot[0], qdot[1])
+        phi2, slip2l, slip2r, left2, right2 = axle_motion(q2, d, v2, w2, r_w, qdot[2], qdot[3])
         x_R, y_R, phi_R, gamma, off_tracking, psi1, psi2 = pair_pose_values(
             p1[0], p1[1], phi1, p2[0], p2[1], phi2)
 
@@ -393,41 +398,32 @@ class CfmmrPlant:
         cpr, phase = self.encoder_cpr, self._enc_phase
         pitch = TWO_PI / cpr
         out: dict[str, float | bool] = {
-            "axle1.theta_left": pitch * math.floor(q[0] * cpr / TWO_PI + phase[0]),
-            "axle1.theta_right": pitch * math.floor(q[1] * cpr / TWO_PI + phase[1]),
-            "axle2.theta_left": pitch * math.floor(q[2] * cpr / TWO_PI + phase[2]),
-            "axle2.theta_right": pitch * math.floor(q[3] * cpr / TWO_PI + phase[3]),
+            "axle1.theta_left": pitch * _floor(q[0] * cpr / TWO_PI + phase[0]),
+            "axle1.theta_right": pitch * _floor(q[1] * cpr / TWO_PI + phase[1]),
+            "axle2.theta_left": pitch * _floor(q[2] * cpr / TWO_PI + phase[2]),
+            "axle2.theta_right": pitch * _floor(q[3] * cpr / TWO_PI + phase[3]),
         }
-        strains = self._gauges.strains(self._bend_of(q))
+        names = self._strain_names
         if self.strain_noise > 0:
-            sigma = self.strain_noise
-            strains = [s + sigma * e for s, e in zip(strains, self._noise.take(len(strains)))]
-        out.update(zip(self._strain_names, strains))
-        out["axle1.x"], out["axle1.y"], out["axle1.phi"] = p1[0], p1[1], phi1
-        out["axle2.x"], out["axle2.y"], out["axle2.phi"] = p2[0], p2[1], phi2
-        out["x_R"], out["y_R"], out["phi_R"], out["off_tracking"] = x_R, y_R, phi_R, off_tracking
-
-        # Longitudinal slip of each wheel: planar rolling speed r_w * joint rate against
-        # the wheel centre's velocity v + w x r along the axle heading.
-        offsets = (left1, right1, left2, right2)
-        k = 0
-        for (l0, l1, l2), (a0, a1, a2), (f0, f1, f2), wheels in (
-                (v1, w1, fwd1, offsets[:2]), (v2, w2, fwd2, offsets[2:])):
-            for rx, ry, rz in wheels:
-                vx = l0 + a1 * rz - a2 * ry
-                vy = l1 + a2 * rx - a0 * rz
-                vz = l2 + a0 * ry - a1 * rx
-                v_long = vx * f0 + vy * f1 + vz * f2
-                v_roll = r_w * qdot[k]
-                # max(abs(v_roll), abs(v_long), floor), spelt out: the same comparisons.
-                denom = abs(v_roll)
-                speed = abs(v_long)
-                if speed > denom:
-                    denom = speed
-                if _SLIP_SPEED_FLOOR > denom:
-                    denom = _SLIP_SPEED_FLOOR
-                out[_SLIP_OUT[k]] = (v_roll - v_long) / denom
-                k += 1
+            strains = self._gauges.noisy_strains(self._bend_of(q), self.strain_noise,
+                                                 self._noise.take(len(names)))
+        else:
+            strains = self._gauges.strains(self._bend_of(q))
+        out.update(zip(names, strains))
+        out["axle1.x"] = p1[0]
+        out["axle1.y"] = p1[1]
+        out["axle1.phi"] = phi1
+        out["axle2.x"] = p2[0]
+        out["axle2.y"] = p2[1]
+        out["axle2.phi"] = phi2
+        out["x_R"] = x_R
+        out["y_R"] = y_R
+        out["phi_R"] = phi_R
+        out["off_tracking"] = off_tracking
+        out["axle1.slip_left"] = slip1l
+        out["axle1.slip_right"] = slip1r
+        out["axle2.slip_left"] = slip2l
+        out["axle2.slip_right"] = slip2r
 
         if not self._collision:
             dx, dy, dz = p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2]
@@ -435,7 +431,7 @@ class CfmmrPlant:
             # fails the comparison and takes the full test.
             if not dx * dx + dy * dy + dz * dz > self._clear_distance_sq:
                 centres = [(p[0] + rx, p[1] + ry, p[2] + rz)
-                           for p, (rx, ry, rz) in zip((p1, p1, p2, p2), offsets)]
+                           for p, (rx, ry, rz) in ((p1, left1), (p1, right1), (p2, left2), (p2, right2))]
                 self._collision = self._geometry.collides(centres, (p1, q1), (p2, q2))
             if not self._collision and self.model.self_collision:
                 pairs = self._collision_pairs
@@ -453,7 +449,7 @@ class CfmmrPlant:
         out["gamma"] = gamma
         out["axle1.psi"] = psi1
         out["axle2.psi"] = psi2
-        out["frame_twist"] = sum(map(q.__getitem__, self._twist_sensed))
+        out["frame_twist"] = sum(self._twist_of(q))
         out["rock_contacts"] = float(rock_contacts)
         out["rock_strike_steps"] = float(self._rock_strike_steps)
         return out

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from operator import add, itemgetter, mul
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -17,6 +16,8 @@ from ..components.angles import wrap_angle
 
 TWO_PI = 2.0 * math.pi
 _PI = math.pi
+# Below this speed [m/s] the slip ratio's denominator is held, so a wheel at rest reads 0.
+SLIP_SPEED_FLOOR = 0.01
 
 
 # The one angle wrap of the project (algorithms.md 1), re-exported under the
@@ -80,11 +81,18 @@ def axle_vectors(quaternion: tuple[float, float, float, float], d: float
     return fwd, left, right
 
 
-def axle_frame(quaternion: tuple[float, float, float, float], d: float
-               ) -> tuple[float, tuple[float, float, float], tuple[float, float, float],
-                          tuple[float, float, float]]:
-    """(yaw_of(q), *axle_vectors(q, d)) in fewer operations, bit for bit the same
-    (tests/plant/test_plant_measure_fast.py): the plant's per-step path.
+def axle_motion(quaternion: tuple[float, float, float, float], d: float,
+                lin: tuple[float, float, float], ang: tuple[float, float, float],
+                r_w: float, rate_left: float, rate_right: float
+                ) -> tuple[float, float, float, tuple[float, float, float], tuple[float, float, float]]:
+    """One axle per control step: (yaw_of(q), slip_left, slip_right, left, right).
+
+    left, right = rotate(q, (0, +-d, 0)), the wheel centres' offsets from the axle
+    origin; a wheel's longitudinal slip is (v_roll - v_long) / max(|v_roll|,
+    |v_long|, SLIP_SPEED_FLOOR) with v_roll = r_w * joint rate and v_long the
+    wheel centre's velocity lin + ang x offset along the heading rotate(q, (1, 0, 0)).
+    Bit for bit what yaw_of and rotate give (tests/plant/test_plant_measure_fast.py),
+    in fewer operations.
 
     Why the bits agree, for finite q and d: q_i * 0.0 is a zero, and a zero added to
     or subtracted from a nonzero number leaves its bits alone, so each of rotate's
@@ -106,12 +114,31 @@ def axle_frame(quaternion: tuple[float, float, float, float], d: float
         yaw = math.atan2(2.0 * a, fx)
         if not -_PI < yaw <= _PI:
             yaw = wrap_angle(yaw)
+        fy, fz = 0.0 + 2.0 * a, 0.0 + 2.0 * (x * z - y * w)
         xd, zd, wd = x * d, z * d, w * d
         u, v, t = y * xd - z * wd, z * zd + x * xd, x * wd + y * zd
-        return (yaw, (fx, 0.0 + 2.0 * a, 0.0 + 2.0 * (x * z - y * w)),
-                (0.0 + 2.0 * u, d - 2.0 * v, 0.0 + 2.0 * t),
-                (0.0 - 2.0 * u, 2.0 * v - d, 0.0 - 2.0 * t))
-    return (yaw_of(quaternion), *axle_vectors(quaternion, d))
+        left = (0.0 + 2.0 * u, d - 2.0 * v, 0.0 + 2.0 * t)
+        right = (0.0 - 2.0 * u, 2.0 * v - d, 0.0 - 2.0 * t)
+    else:
+        yaw = yaw_of(quaternion)
+        (fx, fy, fz), left, right = axle_vectors(quaternion, d)
+    l0, l1, l2 = lin
+    a0, a1, a2 = ang
+    slips = []
+    for (rx, ry, rz), rate in ((left, rate_left), (right, rate_right)):
+        vx = l0 + a1 * rz - a2 * ry
+        vy = l1 + a2 * rx - a0 * rz
+        vz = l2 + a0 * ry - a1 * rx
+        v_long = vx * fx + vy * fy + vz * fz
+        v_roll = r_w * rate
+        # max(|v_roll|, |v_long|, floor) spelt out: max's comparisons in max's order.
+        denom, speed = abs(v_roll), abs(v_long)
+        if speed > denom:
+            denom = speed
+        if SLIP_SPEED_FLOOR > denom:
+            denom = SLIP_SPEED_FLOOR
+        slips.append((v_roll - v_long) / denom)
+    return yaw, slips[0], slips[1], left, right
 
 
 @dataclass(frozen=True)
@@ -157,14 +184,6 @@ def pair_pose(x1: float, y1: float, phi1: float, x2: float, y2: float, phi2: flo
     return PairPose(*pair_pose_values(x1, y1, phi1, x2, y2, phi2))
 
 
-def _picker(indices: list[int]) -> Callable[[list[float]], tuple[float, ...]]:
-    """seq -> tuple(seq[i] for i in indices), in C for two or more indices
-    (itemgetter of one index returns the bare item, of none it cannot be built)."""
-    if len(indices) >= 2:
-        return itemgetter(*indices)
-    return lambda seq: tuple(seq[i] for i in indices)
-
-
 class StrainGauges:
     """Bending strain at fixed arc stations from the bending-joint angles.
 
@@ -190,22 +209,27 @@ class StrainGauges:
             w = u - j
             stations.append((j, 1.0 - w, w))
         self._stations = tuple(stations)
-        # The stations' columns, for strains().
-        self._at_j = _picker([j for j, _, _ in stations])
-        self._at_j1 = _picker([j + 1 for j, _, _ in stations])
-        self._wa = tuple(wa for _, wa, _ in stations)
-        self._wb = tuple(wb for _, _, wb in stations)
+        # Per station (j, wa, wb, gain_j, gain_j+1): strains() multiplies the two node
+        # angles by their gains in place of building the node list first (the same
+        # products of the same operands, so the same bits as via node_strains).
+        self._terms = tuple((j, wa, wb, self._node_gain[j], self._node_gain[j + 1])
+                            for j, wa, wb in stations)
 
     def node_strains(self, bend_angles: list[float] | tuple[float, ...]) -> list[float]:
         return [a * g for a, g in zip(bend_angles, self._node_gain)]
 
     def strains(self, bend_angles: list[float] | tuple[float, ...]) -> list[float]:
-        """Noise-free strains at the stations, from the N + 1 bending-joint angles."""
-        # node_strains, then wa * node[j] + wb * node[j + 1] per station, as C-level
-        # maps (this runs every control step; the same products and sums).
-        node = list(map(mul, bend_angles, self._node_gain))
-        return list(map(add, map(mul, self._wa, self._at_j(node)),
-                        map(mul, self._wb, self._at_j1(node))))
+        """Noise-free strains at the stations, from the N + 1 bending-joint angles:
+        wa node[j] + wb node[j + 1] with node = node_strains(bend_angles)."""
+        b = bend_angles
+        return [wa * (b[j] * gj) + wb * (b[j + 1] * gk) for j, wa, wb, gj, gk in self._terms]
+
+    def noisy_strains(self, bend_angles: list[float] | tuple[float, ...], sigma: float,
+                      noise: list[float]) -> list[float]:
+        """strains(bend_angles)[i] + sigma * noise[i], in one pass (per control step)."""
+        b = bend_angles
+        return [wa * (b[j] * gj) + wb * (b[j + 1] * gk) + sigma * e
+                for (j, wa, wb, gj, gk), e in zip(self._terms, noise)]
 
 
 class NormalStream:
@@ -231,7 +255,10 @@ class NormalStream:
         pos, end = self._pos, self._pos + n
         if end > len(self._buf):
             self._start = self.state
-            self._buf = self._buf[pos:] + self._gen.standard_normal(max(self._block, n)).tolist()
+            # A whole number of requests of this size: a steady n then empties each
+            # block exactly and `state` needs no replay.
+            size = n * -(-self._block // n) if n else self._block
+            self._buf = self._buf[pos:] + self._gen.standard_normal(size).tolist()
             pos, end = 0, n
         self._pos = end
         return self._buf[pos:end]

@@ -24,7 +24,7 @@ from cfmmr.plant import CfmmrPlant, PlantModel
 from cfmmr.plant import state as plant_state
 from cfmmr.plant._pybullet import pb
 from cfmmr.plant.collision import CollisionGeometry
-from cfmmr.plant.sensors import (NormalStream, StrainGauges, axle_frame, axle_vectors, pair_pose,
+from cfmmr.plant.sensors import (NormalStream, StrainGauges, axle_motion, axle_vectors, pair_pose,
                                  pair_pose_values, rotate, yaw_of)
 from plant_helpers import DT, torques
 
@@ -326,9 +326,22 @@ _SPECIALS = [0.0, -0.0, 1.0, -1.0, 0.5, -0.5, 1e-300, -1e-300, 5e-324, -5e-324, 
              2.0, 3.0, math.inf, -math.inf, math.nan, 1e200]
 
 
-def test_axle_frame_and_axle_vectors_match_rotate_bit_for_bit():
+def _old_slip(quat, d, sign, lin, ang, r_w, rate) -> float:
+    """The old plant's slip of one wheel (its loop body)."""
+    fwd = _old_rotate(quat, (1.0, 0.0, 0.0))
+    rx, ry, rz = _old_rotate(quat, (0.0, sign * d, 0.0))
+    vx = lin[0] + ang[1] * rz - ang[2] * ry
+    vy = lin[1] + ang[2] * rx - ang[0] * rz
+    vz = lin[2] + ang[0] * ry - ang[1] * rx
+    v_long = vx * fwd[0] + vy * fwd[1] + vz * fwd[2]
+    v_roll = r_w * rate
+    return (v_roll - v_long) / max(abs(v_roll), abs(v_long), 0.01)
+
+
+def test_axle_motion_and_axle_vectors_match_rotate_bit_for_bit():
     rng = random.Random(2)
-    for n in range(60000):
+    speeds = [0.0, -0.0, 1e-3, -0.2, 0.5, 3.0, 1e-300, math.nan, math.inf]
+    for n in range(40000):
         if n % 3 == 0:
             q = tuple(rng.choice(_SPECIALS) for _ in range(4))
         elif n % 3 == 1:
@@ -336,11 +349,15 @@ def test_axle_frame_and_axle_vectors_match_rotate_bit_for_bit():
         else:
             q = tuple(rng.uniform(-2.1, 2.1) for _ in range(4))
         d = rng.choice([0.14, 0.1234567, 1.0, 3.3e-5, 5e-324, 1e149, 1e151, 0.0, -0.14, math.inf])
-        want = (_old_yaw_of(q), _old_rotate(q, (1.0, 0.0, 0.0)), _old_rotate(q, (0.0, 1.0 * d, 0.0)),
-                _old_rotate(q, (0.0, -1.0 * d, 0.0)))
-        assert _same_bits(axle_frame(q, d), want), (q, d)
-        assert _same_bits(axle_vectors(q, d), want[1:]), (q, d)
-        assert _same_bits(yaw_of(q), want[0]) and _same_bits(rotate(q, (1.0, 0.0, 0.0)), want[1])
+        lin = tuple(rng.choice(speeds) if rng.random() < 0.2 else rng.uniform(-1, 1) for _ in range(3))
+        ang = tuple(rng.choice(speeds) if rng.random() < 0.2 else rng.uniform(-3, 3) for _ in range(3))
+        rates = (rng.choice(speeds + [rng.uniform(-20, 20)] * 4), rng.uniform(-20, 20))
+        left, right = _old_rotate(q, (0.0, 1.0 * d, 0.0)), _old_rotate(q, (0.0, -1.0 * d, 0.0))
+        want = (_old_yaw_of(q), _old_slip(q, d, 1.0, lin, ang, 0.0635, rates[0]),
+                _old_slip(q, d, -1.0, lin, ang, 0.0635, rates[1]), left, right)
+        assert _same_bits(axle_motion(q, d, lin, ang, 0.0635, *rates), want), (q, d, lin, ang, rates)
+        assert _same_bits(axle_vectors(q, d), (_old_rotate(q, (1.0, 0.0, 0.0)), left, right)), (q, d)
+        assert _same_bits(yaw_of(q), want[0]) and _same_bits(rotate(q, (1.0, 0.0, 0.0)), _old_rotate(q, (1.0, 0.0, 0.0)))
 
 
 def test_pair_pose_values_match_the_plain_version():
