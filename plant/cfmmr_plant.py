@@ -27,17 +27,18 @@ from .soil import TERRAIN_SURFACES
 from .terrain import build_terrain, terrain_by_name
 from .urdf import RobotLayout, body_width, build_urdf
 
-_floor = math.floor
 INPUTS = ("axle1.tau_left", "axle1.tau_right", "axle2.tau_left", "axle2.tau_right")
 _WHEEL_OUT = ("axle1.theta_left", "axle1.theta_right", "axle2.theta_left", "axle2.theta_right")
+_POSE_OUT = ("axle1.x", "axle1.y", "axle1.phi", "axle2.x", "axle2.y", "axle2.phi",
+             "x_R", "y_R", "phi_R", "off_tracking")
 _SLIP_OUT = ("axle1.slip_left", "axle1.slip_right", "axle2.slip_left", "axle2.slip_right")
+_PAIR_DIAG = ("gamma", "axle1.psi", "axle2.psi", "frame_twist", "rock_contacts", "rock_strike_steps")
 # Outputs of the contract (docs/interfaces.md, with the default 5 gauges) and the
 # extra diagnostics this plant adds; collision is a bool, everything else a float.
-OUTPUTS = (_WHEEL_OUT + ("strain1", "strain2", "strain3", "strain4", "strain5",
-                         "axle1.x", "axle1.y", "axle1.phi", "axle2.x", "axle2.y", "axle2.phi",
-                         "x_R", "y_R", "phi_R", "off_tracking", "collision"))
-DIAGNOSTICS = (_SLIP_OUT + ("gamma", "axle1.psi", "axle2.psi", "frame_twist", "rock_contacts",
-                            "rock_strike_steps"))
+OUTPUTS = (_WHEEL_OUT + ("strain1", "strain2", "strain3", "strain4", "strain5") + _POSE_OUT
+           + ("collision",))
+DIAGNOSTICS = _SLIP_OUT + _PAIR_DIAG
+_floor = math.floor
 # Geometric collision margin of algorithms.md 8: same-side wheel centres < 2 r_w + 1 cm.
 _COLLISION_MARGIN = 0.01
 _STATE_VERSION = 2
@@ -139,6 +140,9 @@ class CfmmrPlant:
         self._gauges = StrainGauges(model.n_segments, parameters.frame.thickness,
                                     g.frame_length, self.gauge_positions)
         self._strain_names = tuple(f"strain{j + 1}" for j in range(len(self.gauge_positions)))
+        # The keys of _measure's dict in their order: outputs, then diagnostics.
+        self._out_template: dict[str, float | bool] = dict.fromkeys(
+            _WHEEL_OUT + self._strain_names + _POSE_OUT + _SLIP_OUT + ("collision",) + _PAIR_DIAG, 0.0)
         fd, self._urdf_path = tempfile.mkstemp(prefix="cfmmr_", suffix=".urdf")
         with os.fdopen(fd, "w") as f:
             f.write(self.layout.urdf)
@@ -394,15 +398,16 @@ class CfmmrPlant:
         x_R, y_R, phi_R, gamma, off_tracking, psi1, psi2 = pair_pose_values(
             p1[0], p1[1], phi1, p2[0], p2[1], phi2)
 
+        # A copy of the key template: every store below replaces a value, the dict is
+        # never resized, and the key order is the contract's.
+        out = self._out_template.copy()
         # encoder_angle, inlined: TWO_PI / cpr * floor(theta cpr / TWO_PI + phase).
         cpr, phase = self.encoder_cpr, self._enc_phase
         pitch = TWO_PI / cpr
-        out: dict[str, float | bool] = {
-            "axle1.theta_left": pitch * _floor(q[0] * cpr / TWO_PI + phase[0]),
-            "axle1.theta_right": pitch * _floor(q[1] * cpr / TWO_PI + phase[1]),
-            "axle2.theta_left": pitch * _floor(q[2] * cpr / TWO_PI + phase[2]),
-            "axle2.theta_right": pitch * _floor(q[3] * cpr / TWO_PI + phase[3]),
-        }
+        out["axle1.theta_left"] = pitch * _floor(q[0] * cpr / TWO_PI + phase[0])
+        out["axle1.theta_right"] = pitch * _floor(q[1] * cpr / TWO_PI + phase[1])
+        out["axle2.theta_left"] = pitch * _floor(q[2] * cpr / TWO_PI + phase[2])
+        out["axle2.theta_right"] = pitch * _floor(q[3] * cpr / TWO_PI + phase[3])
         names = self._strain_names
         if self.strain_noise > 0:
             strains = self._gauges.noisy_strains(self._bend_of(q), self.strain_noise,

@@ -124,21 +124,27 @@ def axle_motion(quaternion: tuple[float, float, float, float], d: float,
         (fx, fy, fz), left, right = axle_vectors(quaternion, d)
     l0, l1, l2 = lin
     a0, a1, a2 = ang
-    slips = []
-    for (rx, ry, rz), rate in ((left, rate_left), (right, rate_right)):
-        vx = l0 + a1 * rz - a2 * ry
-        vy = l1 + a2 * rx - a0 * rz
-        vz = l2 + a0 * ry - a1 * rx
-        v_long = vx * fx + vy * fy + vz * fz
-        v_roll = r_w * rate
-        # max(|v_roll|, |v_long|, floor) spelt out: max's comparisons in max's order.
-        denom, speed = abs(v_roll), abs(v_long)
-        if speed > denom:
-            denom = speed
-        if SLIP_SPEED_FLOOR > denom:
-            denom = SLIP_SPEED_FLOOR
-        slips.append((v_roll - v_long) / denom)
-    return yaw, slips[0], slips[1], left, right
+    floor = SLIP_SPEED_FLOOR
+    # The two wheels written out (a loop costs a fair share here). max(|v_roll|,
+    # |v_long|, floor) is spelt out too: max's comparisons in max's order.
+    rx, ry, rz = left
+    v_long = (l0 + a1 * rz - a2 * ry) * fx + (l1 + a2 * rx - a0 * rz) * fy + (l2 + a0 * ry - a1 * rx) * fz
+    v_roll = r_w * rate_left
+    denom, speed = abs(v_roll), abs(v_long)
+    if speed > denom:
+        denom = speed
+    if floor > denom:
+        denom = floor
+    slip_left = (v_roll - v_long) / denom
+    rx, ry, rz = right
+    v_long = (l0 + a1 * rz - a2 * ry) * fx + (l1 + a2 * rx - a0 * rz) * fy + (l2 + a0 * ry - a1 * rx) * fz
+    v_roll = r_w * rate_right
+    denom, speed = abs(v_roll), abs(v_long)
+    if speed > denom:
+        denom = speed
+    if floor > denom:
+        denom = floor
+    return yaw, slip_left, (v_roll - v_long) / denom, left, right
 
 
 @dataclass(frozen=True)
