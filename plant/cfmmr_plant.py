@@ -437,7 +437,8 @@ class CfmmrPlant:
             if not dx * dx + dy * dy + dz * dz > self._clear_distance_sq:
                 centres = [(p[0] + rx, p[1] + ry, p[2] + rz)
                            for p, (rx, ry, rz) in ((p1, left1), (p1, right1), (p2, left2), (p2, right2))]
-                self._collision = self._geometry.collides(centres, (p1, q1), (p2, q2))
+                if self._geometry.collides(centres, (p1, q1), (p2, q2)):
+                    self._collision = True
             if not self._collision and self.model.self_collision:
                 pairs = self._collision_pairs
                 # (bodyA, bodyB, linkIndexA, linkIndexB, physicsClientId); -2: any link.

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -190,6 +190,24 @@ def pair_pose(x1: float, y1: float, phi1: float, x2: float, y2: float, phi2: flo
     return PairPose(*pair_pose_values(x1, y1, phi1, x2, y2, phi2))
 
 
+def _station_sum(terms: tuple[tuple[int, float, float, float, float], ...]
+                 ) -> Callable[[Any, float, list[float]], list[float]]:
+    """(b, sigma, e) -> [wa * (b[j] * gj) + wb * (b[j + 1] * gk) + sigma * e[i] per
+    station i], as one list display written out for these stations.
+
+    The plant evaluates it every control step, where the display costs about half
+    of a comprehension over the terms (dataclasses build their methods the same
+    way). Only the indices enter the source text; the weights and gains are the
+    closure's values, so the products and sums are the comprehension's, bit for bit
+    (tests/plant/test_plant_measure_fast.py).
+    """
+    names = ", ".join(f"wa{i}, wb{i}, ga{i}, gb{i}" for i in range(len(terms)))
+    items = ", ".join(f"wa{i} * (b[{j}] * ga{i}) + wb{i} * (b[{j + 1}] * gb{i}) + sigma * e[{i}]"
+                      for i, (j, _, _, _, _) in enumerate(terms))
+    factory = eval(f"lambda {names}: lambda b, sigma, e: [{items}]", {})
+    return factory(*(value for _, wa, wb, ga, gb in terms for value in (wa, wb, ga, gb)))
+
+
 class StrainGauges:
     """Bending strain at fixed arc stations from the bending-joint angles.
 
@@ -220,6 +238,7 @@ class StrainGauges:
         # products of the same operands, so the same bits as via node_strains).
         self._terms = tuple((j, wa, wb, self._node_gain[j], self._node_gain[j + 1])
                             for j, wa, wb in stations)
+        self._noisy = _station_sum(self._terms)
 
     def node_strains(self, bend_angles: list[float] | tuple[float, ...]) -> list[float]:
         return [a * g for a, g in zip(bend_angles, self._node_gain)]
@@ -232,10 +251,8 @@ class StrainGauges:
 
     def noisy_strains(self, bend_angles: list[float] | tuple[float, ...], sigma: float,
                       noise: list[float]) -> list[float]:
-        """strains(bend_angles)[i] + sigma * noise[i], in one pass (per control step)."""
-        b = bend_angles
-        return [wa * (b[j] * gj) + wb * (b[j + 1] * gk) + sigma * e
-                for (j, wa, wb, gj, gk), e in zip(self._terms, noise)]
+        """strains(bend_angles)[i] + sigma * noise[i], one noise number per station."""
+        return self._noisy(bend_angles, sigma, noise)
 
 
 class NormalStream:
@@ -258,16 +275,22 @@ class NormalStream:
 
     def take(self, n: int) -> list[float]:
         """The next n numbers."""
-        pos, end = self._pos, self._pos + n
+        pos = self._pos
+        end = pos + n
         if end > len(self._buf):
-            self._start = self.state
-            # A whole number of requests of this size: a steady n then empties each
-            # block exactly and `state` needs no replay.
-            size = n * -(-self._block // n) if n else self._block
-            self._buf = self._buf[pos:] + self._gen.standard_normal(size).tolist()
+            self._refill(n)
             pos, end = 0, n
         self._pos = end
         return self._buf[pos:end]
+
+    def _refill(self, n: int) -> None:
+        """Keep the numbers not yet taken and draw the next block after them: a whole
+        number of requests of size n, so a steady n empties each block exactly and
+        `state` needs no replay."""
+        self._start = self.state
+        size = n * -(-self._block // n) if n else self._block
+        self._buf = self._buf[self._pos:] + self._gen.standard_normal(size).tolist()
+        self._pos = 0
 
     @property
     def state(self) -> dict[str, Any]:

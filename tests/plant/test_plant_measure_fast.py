@@ -269,6 +269,39 @@ def test_the_collision_shortcut_and_the_full_test_both_run(monkeypatch):
         assert calls and plant.outputs()["collision"] is True
 
 
+def _first_contacts(plant: CfmmrPlant, other: int, tau: dict) -> tuple:
+    c, body = plant._client, plant._body
+    for _ in range(400):
+        plant.step(DT, tau)
+        points = pb.getContactPoints(bodyA=body, bodyB=other, physicsClientId=c)
+        if points:
+            return points
+    raise AssertionError("no contact reached")
+
+
+def test_positional_pybullet_arguments_mean_the_keywords():
+    # _measure passes PyBullet's arguments by position; in states with rock and with
+    # self contacts they select what the keywords select (and linkIndexA is third).
+    with CfmmrPlant(terrain="sand_rock", seed=1, x0=-1.0, y0=-1.0, model=PlantModel(contact="soil")) as plant:
+        c, body, rock = plant._client, plant._body, plant._rock_body
+        points = _first_contacts(plant, rock, torques(0.1, 0.1, 0.1, 0.1))
+        assert pb.getContactPoints(body, rock, -2, -2, c) == points
+        link = points[0][3]
+        assert (pb.getContactPoints(body, rock, link, -2, c)
+                == pb.getContactPoints(bodyA=body, bodyB=rock, linkIndexA=link, physicsClientId=c))
+        assert pb.getBasePositionAndOrientation(body, c) == pb.getBasePositionAndOrientation(
+            body, physicsClientId=c)
+        assert pb.getBaseVelocity(body, c) == pb.getBaseVelocity(body, physicsClientId=c)
+        assert pb.getLinkState(body, plant._front, 1, 1, c) == pb.getLinkState(
+            body, plant._front, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=c)
+        assert pb.getJointStates(body, plant._sensed_idx, c) == pb.getJointStates(
+            body, plant._sensed_idx, physicsClientId=c)
+    with CfmmrPlant(x0=0.0, y0=0.0, model=PlantModel(self_collision=True)) as plant:
+        c, body = plant._client, plant._body
+        points = _first_contacts(plant, body, torques(-1.0, 1.0, 1.0, -1.0))
+        assert pb.getContactPoints(body, body, -2, -2, c) == points
+
+
 # ---------------------------------------------------------------- the collision bound
 def _random_unit_quaternion(rng: random.Random) -> tuple:
     v = [rng.gauss(0.0, 1.0) for _ in range(4)]
@@ -380,7 +413,12 @@ def test_strains_match_the_plain_version(positions):
         gauges = StrainGauges(n, 0.8e-3, 0.45, positions)
         for _ in range(200):
             bend = [rng.uniform(-0.3, 0.3) for _ in range(n + 1)]
-            assert _same_bits(tuple(gauges.strains(bend)), tuple(_old_strains(gauges, bend)))
+            want = _old_strains(gauges, bend)
+            assert _same_bits(tuple(gauges.strains(bend)), tuple(want))
+            sigma, noise = rng.choice([3e-6, 1.0, 0.0]), [rng.gauss(0.0, 1.0) for _ in positions]
+            # The old plant: s + sigma * float(e) over zip(strains, noise).
+            assert _same_bits(tuple(gauges.noisy_strains(bend, sigma, noise)),
+                              tuple(s + sigma * e for s, e in zip(want, noise)))
 
 
 def test_normal_stream_hands_out_the_generators_numbers_and_state():
