@@ -38,7 +38,7 @@ _PAIR_DIAG = ("gamma", "axle1.psi", "axle2.psi", "frame_twist", "rock_contacts",
 OUTPUTS = (_WHEEL_OUT + ("strain1", "strain2", "strain3", "strain4", "strain5") + _POSE_OUT
            + ("collision",))
 DIAGNOSTICS = _SLIP_OUT + _PAIR_DIAG
-_floor = math.floor
+_floor = math.floor      # one global load per encoder in _measure, not two
 # Geometric collision margin of algorithms.md 8: same-side wheel centres < 2 r_w + 1 cm.
 _COLLISION_MARGIN = 0.01
 _STATE_VERSION = 2
