@@ -11,7 +11,8 @@ import math
 import os
 import tempfile
 from dataclasses import replace
-from typing import Any, Mapping
+from operator import itemgetter
+from typing import Any, Callable, Mapping
 
 import numpy as np
 from ._pybullet import pb
@@ -21,23 +22,23 @@ from .collision import CollisionGeometry
 from .contact import WheelTerrainContact
 from . import state as plant_state
 from .model import PlantModel
-from .sensors import StrainGauges, encoder_angle, pair_pose, rotate, yaw_of
+from .sensors import TWO_PI, StrainGauges, axle_motion, axle_vectors, pair_pose_values
 from .soil import TERRAIN_SURFACES, BekkerSoil
 from .terrain import build_terrain, terrain_by_name
 from .urdf import RobotLayout, body_width, build_urdf
 
 INPUTS = ("axle1.tau_left", "axle1.tau_right", "axle2.tau_left", "axle2.tau_right")
 _WHEEL_OUT = ("axle1.theta_left", "axle1.theta_right", "axle2.theta_left", "axle2.theta_right")
+_POSE_OUT = ("axle1.x", "axle1.y", "axle1.phi", "axle2.x", "axle2.y", "axle2.phi",
+             "x_R", "y_R", "phi_R", "off_tracking")
 _SLIP_OUT = ("axle1.slip_left", "axle1.slip_right", "axle2.slip_left", "axle2.slip_right")
+_PAIR_DIAG = ("gamma", "axle1.psi", "axle2.psi", "frame_twist", "rock_contacts", "rock_strike_steps")
 # Outputs of the contract (docs/interfaces.md, with the default 5 gauges) and the
 # extra diagnostics this plant adds; collision is a bool, everything else a float.
-OUTPUTS = (_WHEEL_OUT + ("strain1", "strain2", "strain3", "strain4", "strain5",
-                         "axle1.x", "axle1.y", "axle1.phi", "axle2.x", "axle2.y", "axle2.phi",
-                         "x_R", "y_R", "phi_R", "off_tracking", "collision"))
-DIAGNOSTICS = (_SLIP_OUT + ("gamma", "axle1.psi", "axle2.psi", "frame_twist", "rock_contacts",
-                            "rock_strike_steps"))
-# Below this speed the slip ratio's denominator is held, so a wheel at rest reads 0.
-_SLIP_SPEED_FLOOR = 0.01
+OUTPUTS = (_WHEEL_OUT + ("strain1", "strain2", "strain3", "strain4", "strain5") + _POSE_OUT
+           + ("collision",))
+DIAGNOSTICS = _SLIP_OUT + _PAIR_DIAG
+_floor = math.floor      # one global load per encoder in _measure, not two
 # Geometric collision margin of algorithms.md 8: same-side wheel centres < 2 r_w + 1 cm.
 _COLLISION_MARGIN = 0.01
 _STATE_VERSION = 2
@@ -47,10 +48,17 @@ def _wheel_centres(axles: tuple, d: float) -> list[tuple[float, float, float]]:
     """Wheel centres (axle1 left, right, axle2 left, right) from the axle poses."""
     centres = []
     for pos, quat in axles:
-        for sign in (1.0, -1.0):
-            rx, ry, rz = rotate(quat, (0.0, sign * d, 0.0))
+        for rx, ry, rz in axle_vectors(quat, d)[1:]:
             centres.append((pos[0] + rx, pos[1] + ry, pos[2] + rz))
     return centres
+
+
+def _picker(indices: list[int]) -> Callable[[tuple], tuple]:
+    """seq -> tuple(seq[i] for i in indices), in C (itemgetter of one index returns
+    the bare item and of none cannot be built, a slice covers both)."""
+    if len(indices) >= 2:
+        return itemgetter(*indices)
+    return itemgetter(slice(indices[0], indices[0] + 1) if indices else slice(0, 0))
 
 
 def _check_real(name: str, value: Any) -> float:
@@ -136,9 +144,13 @@ class CfmmrPlant:
         self._geometry = CollisionGeometry(
             g.wheel_radius, (g.body_length / 2.0, body_width(parameters) / 2.0, g.body_height / 2.0),
             g.ground_clearance + g.body_height / 2.0 - g.wheel_radius, _COLLISION_MARGIN)
+        self._clear_distance_sq = self._geometry.clear_distance(self._d) ** 2
         self._gauges = StrainGauges(model.n_segments, parameters.frame.thickness,
                                     g.frame_length, self.gauge_positions)
         self._strain_names = tuple(f"strain{j + 1}" for j in range(len(self.gauge_positions)))
+        # The keys of _measure's dict in their order: outputs, then diagnostics.
+        self._out_template: dict[str, float | bool] = dict.fromkeys(
+            _WHEEL_OUT + self._strain_names + _POSE_OUT + _SLIP_OUT + ("collision",) + _PAIR_DIAG, 0.0)
         fd, self._urdf_path = tempfile.mkstemp(prefix="cfmmr_", suffix=".urdf")
         with os.fdopen(fd, "w") as f:
             f.write(self.layout.urdf)
@@ -245,6 +257,10 @@ class CfmmrPlant:
         self._c = [self.model.spring_damping * k for k in self._k]
         self._front = link_by_name[lay.front_axle_link]
         self._sensed_idx = self._wheel_idx + self._frame_idx
+        # The bending and the twist angles among getJointStates(self._sensed_idx).
+        n_wheels = len(self._wheel_idx)
+        self._bend_of = _picker([n_wheels + i for i in self._bend_pos])
+        self._twist_of = _picker([n_wheels + i for i in self._twist_pos])
         wl = [link_by_name[n] for n in lay.wheel_links]
         self._wheel_links = wl
         # Collision pairs: a wheel of one axle with the other axle or its wheels.
@@ -365,66 +381,88 @@ class CfmmrPlant:
 
     # ------------------------------------------------------------------ sensing
     def _measure(self) -> dict[str, float | bool]:
-        c, body, r_w, d = self._client, self._body, self._r_w, self._d
-        p2, q2 = pb.getBasePositionAndOrientation(body, physicsClientId=c)
-        v2, w2 = pb.getBaseVelocity(body, physicsClientId=c)
-        ls = pb.getLinkState(body, self._front, computeLinkVelocity=1,
-                             computeForwardKinematics=1, physicsClientId=c)
-        p1, q1, v1, w1 = ls[4], ls[5], ls[6], ls[7]
-        states = pb.getJointStates(body, self._sensed_idx, physicsClientId=c)
-        phi1, phi2 = yaw_of(q1), yaw_of(q2)
-        pair = pair_pose(p1[0], p1[1], phi1, p2[0], p2[1], phi2)
+        """The outputs now, once per control step.
 
-        out: dict[str, float | bool] = {}
+        The operations and their order are those of the sensor models in
+        plant/sensors.py (encoder_angle, yaw_of, pair_pose, rotate, StrainGauges) and
+        of plant/collision.py, so every output keeps its bits; tests/plant/
+        test_plant_measure_fast.py holds the plain version as its oracle. The speed
+        comes from inlining them (axle_motion), computing each wheel offset once for
+        the slip and the collision test, positional PyBullet arguments and skipping the collision test while the axles
+        are provably apart.
+        """
+        c, body, d, r_w = self._client, self._body, self._d, self._r_w
+        # Positional arguments, keyword parsing is a measurable share of each call:
+        # (body, physicsClientId); getLinkState(body, link, computeLinkVelocity,
+        # computeForwardKinematics, physicsClientId).
+        p2, q2 = pb.getBasePositionAndOrientation(body, c)
+        v2, w2 = pb.getBaseVelocity(body, c)
+        _, _, _, _, p1, q1, v1, w1 = pb.getLinkState(body, self._front, 1, 1, c)
+        columns = zip(*pb.getJointStates(body, self._sensed_idx, c))
+        q, qdot = next(columns), next(columns)       # joint positions, rates
+        phi1, slip1l, slip1r, left1, right1 = axle_motion(q1, d, v1, w1, r_w, qdot[0], qdot[1])
+        phi2, slip2l, slip2r, left2, right2 = axle_motion(q2, d, v2, w2, r_w, qdot[2], qdot[3])
+        x_R, y_R, phi_R, gamma, off_tracking, psi1, psi2 = pair_pose_values(
+            p1[0], p1[1], phi1, p2[0], p2[1], phi2)
+
+        # A copy of the key template: every store below replaces a value, the dict is
+        # never resized, and the key order is the contract's.
+        out = self._out_template.copy()
+        # encoder_angle, inlined: TWO_PI / cpr * floor(theta cpr / TWO_PI + phase).
         cpr, phase = self.encoder_cpr, self._enc_phase
-        for j in range(4):
-            out[_WHEEL_OUT[j]] = encoder_angle(states[j][0], phase[j], cpr)
-        frame_q = [s[0] for s in states[4:]]
-        strains = self._gauges.strains([frame_q[i] for i in self._bend_pos])
+        pitch = TWO_PI / cpr
+        out["axle1.theta_left"] = pitch * _floor(q[0] * cpr / TWO_PI + phase[0])
+        out["axle1.theta_right"] = pitch * _floor(q[1] * cpr / TWO_PI + phase[1])
+        out["axle2.theta_left"] = pitch * _floor(q[2] * cpr / TWO_PI + phase[2])
+        out["axle2.theta_right"] = pitch * _floor(q[3] * cpr / TWO_PI + phase[3])
+        names = self._strain_names
         if self.strain_noise > 0:
-            noise = self._noise_rng.standard_normal(len(strains))
-            strains = [s + self.strain_noise * float(e) for s, e in zip(strains, noise)]
-        for name, s in zip(self._strain_names, strains):
-            out[name] = s
-        out.update({"axle1.x": p1[0], "axle1.y": p1[1], "axle1.phi": phi1,
-                    "axle2.x": p2[0], "axle2.y": p2[1], "axle2.phi": phi2,
-                    "x_R": pair.x_R, "y_R": pair.y_R, "phi_R": pair.phi_R,
-                    "off_tracking": pair.off_tracking})
-
-        # Wheel centres and longitudinal slip of each wheel (planar rolling speed
-        # r_w * joint rate against the centre velocity along the axle heading).
-        centres = _wheel_centres(((p1, q1), (p2, q2)), d)
-        for axle, (pos, quat, lin, ang) in enumerate(((p1, q1, v1, w1), (p2, q2, v2, w2))):
-            fwd = rotate(quat, (1.0, 0.0, 0.0))
-            for side, sign in enumerate((1.0, -1.0)):
-                rx, ry, rz = rotate(quat, (0.0, sign * d, 0.0))
-                vx = lin[0] + ang[1] * rz - ang[2] * ry
-                vy = lin[1] + ang[2] * rx - ang[0] * rz
-                vz = lin[2] + ang[0] * ry - ang[1] * rx
-                v_long = vx * fwd[0] + vy * fwd[1] + vz * fwd[2]
-                v_roll = r_w * states[2 * axle + side][1]
-                denom = max(abs(v_roll), abs(v_long), _SLIP_SPEED_FLOOR)
-                out[_SLIP_OUT[2 * axle + side]] = (v_roll - v_long) / denom
+            strains = self._gauges.noisy_strains(self._bend_of(q), self.strain_noise,
+                                                 self._noise_rng.standard_normal(len(names)).tolist())
+        else:
+            strains = self._gauges.strains(self._bend_of(q))
+        out.update(zip(names, strains))
+        out["axle1.x"] = p1[0]
+        out["axle1.y"] = p1[1]
+        out["axle1.phi"] = phi1
+        out["axle2.x"] = p2[0]
+        out["axle2.y"] = p2[1]
+        out["axle2.phi"] = phi2
+        out["x_R"] = x_R
+        out["y_R"] = y_R
+        out["phi_R"] = phi_R
+        out["off_tracking"] = off_tracking
+        out["axle1.slip_left"] = slip1l
+        out["axle1.slip_right"] = slip1r
+        out["axle2.slip_left"] = slip2l
+        out["axle2.slip_right"] = slip2r
 
         if not self._collision:
-            if self._geometry.collides(centres, (p1, q1), (p2, q2)):
-                self._collision = True
-            elif self.model.self_collision:
+            dx, dy, dz = p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2]
+            # Beyond clear_distance collides() is provably False (its proof); a nan
+            # fails the comparison and takes the full test.
+            if not dx * dx + dy * dy + dz * dz > self._clear_distance_sq:
+                centres = [(p[0] + rx, p[1] + ry, p[2] + rz)
+                           for p, (rx, ry, rz) in ((p1, left1), (p1, right1), (p2, left2), (p2, right2))]
+                if self._geometry.collides(centres, (p1, q1), (p2, q2)):
+                    self._collision = True
+            if not self._collision and self.model.self_collision:
                 pairs = self._collision_pairs
-                for cp in pb.getContactPoints(body, body, physicsClientId=c):
+                # (bodyA, bodyB, linkIndexA, linkIndexB, physicsClientId); -2: any link.
+                for cp in pb.getContactPoints(body, body, -2, -2, c):
                     if (cp[3], cp[4]) in pairs:
                         self._collision = True
                         break
         rock_contacts = 0
         if self._rock_body is not None:
-            rock_contacts = len(pb.getContactPoints(body, self._rock_body, physicsClientId=c))
+            rock_contacts = len(pb.getContactPoints(body, self._rock_body, -2, -2, c))
             if rock_contacts:
                 self._rock_strike_steps += 1
         out["collision"] = self._collision
-        out["gamma"] = pair.gamma
-        out["axle1.psi"] = pair.psi1
-        out["axle2.psi"] = pair.psi2
-        out["frame_twist"] = sum(frame_q[i] for i in self._twist_pos)
+        out["gamma"] = gamma
+        out["axle1.psi"] = psi1
+        out["axle2.psi"] = psi2
+        out["frame_twist"] = sum(self._twist_of(q))
         out["rock_contacts"] = float(rock_contacts)
         out["rock_strike_steps"] = float(self._rock_strike_steps)
         return out

@@ -12,6 +12,9 @@ from dataclasses import dataclass
 from ..components.angles import wrap_angle
 
 TWO_PI = 2.0 * math.pi
+_PI = math.pi
+# Below this speed [m/s] the slip ratio's denominator is held, so a wheel at rest reads 0.
+SLIP_SPEED_FLOOR = 0.01
 
 
 # The one angle wrap of the project (algorithms.md 1), re-exported under the
@@ -32,8 +35,10 @@ def encoder_angle(theta: float, phase: float, cpr: int) -> float:
 def yaw_of(quaternion: tuple[float, float, float, float]) -> float:
     """Heading of the body x axis projected on the ground plane [rad]."""
     x, y, z, w = quaternion
-    # atan2 is in [-pi, pi]; the wrap maps -pi to +pi, the closed end of (-pi, pi].
-    return wrap_angle(math.atan2(2.0 * (x * y + z * w), 1.0 - 2.0 * (y * y + z * z)))
+    # atan2 is in [-pi, pi]; the wrap maps -pi to +pi, the closed end of (-pi, pi]
+    # (its identity branch inlined: this runs twice per control step).
+    a = math.atan2(2.0 * (x * y + z * w), 1.0 - 2.0 * (y * y + z * z))
+    return a if -_PI < a <= _PI else wrap_angle(a)
 
 
 def rotate(quaternion: tuple[float, float, float, float],
@@ -44,6 +49,99 @@ def rotate(quaternion: tuple[float, float, float, float],
     # v + 2 q x (q x v + w v), q = (x, y, z)
     cx, cy, cz = y * vz - z * vy + w * vx, z * vx - x * vz + w * vy, x * vy - y * vx + w * vz
     return (vx + 2.0 * (y * cz - z * cy), vy + 2.0 * (z * cx - x * cz), vz + 2.0 * (x * cy - y * cx))
+
+
+def axle_vectors(quaternion: tuple[float, float, float, float], d: float
+                 ) -> tuple[tuple[float, float, float], tuple[float, float, float],
+                            tuple[float, float, float]]:
+    """rotate(q, (1, 0, 0)), rotate(q, (0, d, 0)) and rotate(q, (0, -d, 0)): an axle's
+    heading and its left and right wheel offsets, bit for bit as rotate gives them
+    (tests/plant/test_plant_measure_fast.py).
+
+    rotate's operations in rotate's order with the literal components put in; only
+    the products that are the same operation on the same operands (q_i * 0.0) are
+    shared. Nothing is simplified algebraically (0.0 + a, y * 0.0 - z * s, ...): that
+    would change signed zeros and nan propagation.
+    """
+    x, y, z, w = quaternion
+    x0, y0, z0, w0 = x * 0.0, y * 0.0, z * 0.0, w * 0.0
+    # (1, 0, 0)
+    cx, cy, cz = y0 - z0 + w * 1.0, z * 1.0 - x0 + w0, x0 - y * 1.0 + w0
+    fwd = (1.0 + 2.0 * (y * cz - z * cy), 0.0 + 2.0 * (z * cx - x * cz), 0.0 + 2.0 * (x * cy - y * cx))
+    # (0, s, 0), s = +d then -d (rotate's callers pass sign * d, = +-d exactly)
+    s = 1.0 * d
+    cx, cy, cz = y0 - z * s + w0, z0 - x0 + w * s, x * s - y0 + w0
+    left = (0.0 + 2.0 * (y * cz - z * cy), s + 2.0 * (z * cx - x * cz), 0.0 + 2.0 * (x * cy - y * cx))
+    s = -1.0 * d
+    cx, cy, cz = y0 - z * s + w0, z0 - x0 + w * s, x * s - y0 + w0
+    right = (0.0 + 2.0 * (y * cz - z * cy), s + 2.0 * (z * cx - x * cz), 0.0 + 2.0 * (x * cy - y * cx))
+    return fwd, left, right
+
+
+def axle_motion(quaternion: tuple[float, float, float, float], d: float,
+                lin: tuple[float, float, float], ang: tuple[float, float, float],
+                r_w: float, rate_left: float, rate_right: float
+                ) -> tuple[float, float, float, tuple[float, float, float], tuple[float, float, float]]:
+    """One axle per control step: (yaw_of(q), slip_left, slip_right, left, right).
+
+    left, right = rotate(q, (0, +-d, 0)), the wheel centres' offsets from the axle
+    origin; a wheel's longitudinal slip is (v_roll - v_long) / max(|v_roll|,
+    |v_long|, SLIP_SPEED_FLOOR) with v_roll = r_w * joint rate and v_long the
+    wheel centre's velocity lin + ang x offset along the heading rotate(q, (1, 0, 0)).
+    Bit for bit what yaw_of and rotate give (tests/plant/test_plant_measure_fast.py),
+    in fewer operations.
+
+    Why the bits agree, for finite q and d: q_i * 0.0 is a zero, and a zero added to
+    or subtracted from a nonzero number leaves its bits alone, so each of rotate's
+    c-terms has the value of its one remaining product (cz = x*d - y*0 + w*0 is
+    x*d), up to the sign of a zero. No later value depends on a zero's sign (a
+    product with a zero is a zero, a sum with a nonzero term is that term) and every
+    component ends in 0.0 + t, 1.0 + t or +-d + t, which drops it. Negations are
+    exact (a*(-b) = -(a*b), a - (-b) = a + b, -a + b = -(a - b)), so the right
+    offset reuses the left one's products, and the heading shares yaw_of's sums.
+    Overflow, which would bring inf - inf and nan signs in, is ruled out by the
+    guard (every |q_i| < 2, 0 < d < 1e150); whatever fails it (nan, inf, a huge
+    quaternion or offset) takes rotate's literal operations.
+    """
+    x, y, z, w = quaternion
+    b = y * y + z * z
+    if x * x + w * w + b < 4.0 and 0.0 < d < 1e150:      # nan fails both
+        a = x * y + z * w
+        fx = 1.0 - 2.0 * b
+        yaw = math.atan2(2.0 * a, fx)
+        if not -_PI < yaw <= _PI:
+            yaw = wrap_angle(yaw)
+        fy, fz = 0.0 + 2.0 * a, 0.0 + 2.0 * (x * z - y * w)
+        xd, zd, wd = x * d, z * d, w * d
+        u, v, t = y * xd - z * wd, z * zd + x * xd, x * wd + y * zd
+        left = (0.0 + 2.0 * u, d - 2.0 * v, 0.0 + 2.0 * t)
+        right = (0.0 - 2.0 * u, 2.0 * v - d, 0.0 - 2.0 * t)
+    else:
+        yaw = yaw_of(quaternion)
+        (fx, fy, fz), left, right = axle_vectors(quaternion, d)
+    l0, l1, l2 = lin
+    a0, a1, a2 = ang
+    floor = SLIP_SPEED_FLOOR
+    # The two wheels written out (a loop costs a fair share here). max(|v_roll|,
+    # |v_long|, floor) is spelt out too: max's comparisons in max's order.
+    rx, ry, rz = left
+    v_long = (l0 + a1 * rz - a2 * ry) * fx + (l1 + a2 * rx - a0 * rz) * fy + (l2 + a0 * ry - a1 * rx) * fz
+    v_roll = r_w * rate_left
+    denom, speed = abs(v_roll), abs(v_long)
+    if speed > denom:
+        denom = speed
+    if floor > denom:
+        denom = floor
+    slip_left = (v_roll - v_long) / denom
+    rx, ry, rz = right
+    v_long = (l0 + a1 * rz - a2 * ry) * fx + (l1 + a2 * rx - a0 * rz) * fy + (l2 + a0 * ry - a1 * rx) * fz
+    v_roll = r_w * rate_right
+    denom, speed = abs(v_roll), abs(v_long)
+    if speed > denom:
+        denom = speed
+    if floor > denom:
+        denom = floor
+    return yaw, slip_left, (v_roll - v_long) / denom, left, right
 
 
 @dataclass(frozen=True)
@@ -59,14 +157,34 @@ class PairPose:
     psi2: float
 
 
+def pair_pose_values(x1: float, y1: float, phi1: float, x2: float, y2: float, phi2: float
+                     ) -> tuple[float, float, float, float, float, float, float]:
+    """pair_pose's fields as a plain tuple (x_R, y_R, phi_R, gamma, off_tracking, psi1,
+    psi2): the plant's per-step path, without building the frozen dataclass. Each
+    wrap's identity branch is inlined (wrap_angle returns an angle already in
+    (-pi, pi] unchanged; a nan fails the test and goes through wrap)."""
+    a = phi1 - phi2
+    if not -_PI < a <= _PI:
+        a = wrap(a)
+    phi_r = phi2 + a / 2.0
+    if not -_PI < phi_r <= _PI:
+        phi_r = wrap(phi_r)
+    gamma = math.atan2(y1 - y2, x1 - x2)
+    off, psi1, psi2 = gamma - phi_r, phi1 - phi_r, phi2 - phi_r
+    if not -_PI < off <= _PI:
+        off = wrap(off)
+    if not -_PI < psi1 <= _PI:
+        psi1 = wrap(psi1)
+    if not -_PI < psi2 <= _PI:
+        psi2 = wrap(psi2)
+    return 0.5 * (x1 + x2), 0.5 * (y1 + y2), phi_r, gamma, off, psi1, psi2
+
+
 def pair_pose(x1: float, y1: float, phi1: float, x2: float, y2: float, phi2: float) -> PairPose:
     """R = (C1 + C2)/2, phi_R = phi_2 + wrap(phi_1 - phi_2)/2 (circular mean),
     gamma = heading of the chord C2 -> C1, Delta = wrap(gamma - phi_R),
     psi_i = wrap(phi_i - phi_R)."""
-    phi_r = wrap(phi2 + wrap(phi1 - phi2) / 2.0)
-    gamma = math.atan2(y1 - y2, x1 - x2)
-    return PairPose(0.5 * (x1 + x2), 0.5 * (y1 + y2), phi_r, gamma, wrap(gamma - phi_r),
-                    wrap(phi1 - phi_r), wrap(phi2 - phi_r))
+    return PairPose(*pair_pose_values(x1, y1, phi1, x2, y2, phi2))
 
 
 class StrainGauges:
@@ -94,11 +212,24 @@ class StrainGauges:
             w = u - j
             stations.append((j, 1.0 - w, w))
         self._stations = tuple(stations)
+        # Per station (j, wa, wb, gain_j, gain_j+1): strains() multiplies the two node
+        # angles by their gains in place of building the node list first (the same
+        # products of the same operands, so the same bits as via node_strains).
+        self._terms = tuple((j, wa, wb, self._node_gain[j], self._node_gain[j + 1])
+                            for j, wa, wb in stations)
 
     def node_strains(self, bend_angles: list[float] | tuple[float, ...]) -> list[float]:
         return [a * g for a, g in zip(bend_angles, self._node_gain)]
 
     def strains(self, bend_angles: list[float] | tuple[float, ...]) -> list[float]:
-        """Noise-free strains at the stations, from the N + 1 bending-joint angles."""
-        node = self.node_strains(bend_angles)
-        return [wa * node[j] + wb * node[j + 1] for j, wa, wb in self._stations]
+        """Noise-free strains at the stations, from the N + 1 bending-joint angles:
+        wa node[j] + wb node[j + 1] with node = node_strains(bend_angles)."""
+        b = bend_angles
+        return [wa * (b[j] * gj) + wb * (b[j + 1] * gk) for j, wa, wb, gj, gk in self._terms]
+
+    def noisy_strains(self, bend_angles: list[float] | tuple[float, ...], sigma: float,
+                      noise: list[float]) -> list[float]:
+        """strains(bend_angles)[i] + sigma * noise[i], one noise number per station."""
+        b = bend_angles
+        return [wa * (b[j] * gj) + wb * (b[j + 1] * gk) + sigma * e
+                for (j, wa, wb, gj, gk), e in zip(self._terms, noise)]

@@ -16,7 +16,7 @@ import hashlib, sys
 from cfmmr.plant import CfmmrPlant
 tau = dict(zip(("axle1.tau_left", "axle1.tau_right", "axle2.tau_left", "axle2.tau_right"),
                (0.15, 0.25, 0.22, 0.12)))
-p = CfmmrPlant(terrain="sand_rock", seed=7)
+p = CfmmrPlant(terrain="sand_rock", seed=7, contact=sys.argv[1])
 h = hashlib.sha256()
 for _ in range(100):
     h.update(repr(sorted(p.step(0.01, tau).items())).encode())
@@ -28,20 +28,22 @@ def _run(plant: CfmmrPlant, steps: int) -> list[dict]:
     return [plant.step(DT, TAU) for _ in range(steps)]
 
 
-def _digest_here() -> str:
+def _digest_here(contact: str) -> str:
     import hashlib
     h = hashlib.sha256()
-    with CfmmrPlant(terrain="sand_rock", seed=7) as p:
+    with CfmmrPlant(terrain="sand_rock", seed=7, contact=contact) as p:
         for _ in range(100):
             h.update(repr(sorted(p.step(0.01, TAU).items())).encode())
     return h.hexdigest()
 
 
-def test_same_seed_is_bit_identical_within_and_across_processes():
-    here = _digest_here()
-    assert _digest_here() == here
+@pytest.mark.parametrize("contact", ["pybullet", "soil"])
+def test_same_seed_is_bit_identical_within_and_across_processes(contact):
+    here = _digest_here(contact)
+    assert _digest_here(contact) == here
     # pybullet prints its build banner on stdout, so the digest goes to stderr.
-    res = subprocess.run([sys.executable, "-c", _SCRIPT], capture_output=True, text=True, check=True)
+    res = subprocess.run([sys.executable, "-c", _SCRIPT, contact], capture_output=True, text=True,
+                         check=True)
     digest = [l for l in res.stderr.splitlines() if l.startswith("DIGEST ")][0].split()[1]
     assert digest == here
 

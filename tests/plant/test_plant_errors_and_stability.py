@@ -43,9 +43,11 @@ def test_bad_inputs_raise_and_leave_the_state_unchanged():
         assert plant.step(DT, torques(0.1, 0.1, 0.1, 0.1)) == a
 
 
-def test_no_blow_up_in_60_s_on_every_terrain():
-    for terrain in ("carpet", "sand", "sand_rock", "rough"):
-        with CfmmrPlant(terrain=terrain, seed=11, x0=-1.0, y0=-1.0) as plant:
+@pytest.mark.parametrize("contact", ["pybullet", "soil"])
+def test_no_blow_up_in_60_s_on_every_terrain(contact):
+    # "rough" has no contact law: it is PyBullet's rigid contact in both modes.
+    for terrain in ("carpet", "sand", "sand_rock") + (("rough",) if contact == "pybullet" else ()):
+        with CfmmrPlant(terrain=terrain, seed=11, x0=-1.0, y0=-1.0, contact=contact) as plant:
             c, body = plant._client, plant._body
             out = plant.outputs()
             prev = [out[w] for w in WHEELS]
