@@ -366,7 +366,7 @@ class CfmmrPlant:
                 for link, torque in external:
                     pb.applyExternalTorque(body, link, torque, pb.WORLD_FRAME, physicsClientId=c)
             if python_springs:
-                states = pb.getJointStates(body, frame, physicsClientId=c)
+                states = pb.getJointStates(body, frame, c)      # positional: cheaper
                 forces = wheel_tau + [-kj * s[0] - cj * s[1] for kj, cj, s in zip(k, damp, states)]
                 pb.setJointMotorControlArray(body, controlled, pb.TORQUE_CONTROL,
                                              forces=forces, physicsClientId=c)
@@ -374,7 +374,7 @@ class CfmmrPlant:
                 # TORQUE_CONTROL is cleared after every stepSimulation (pitfall 5).
                 pb.setJointMotorControlArray(body, wheels, pb.TORQUE_CONTROL, forces=wheel_tau,
                                              physicsClientId=c)
-            pb.stepSimulation(physicsClientId=c)
+            pb.stepSimulation(c)
         self._ticks += n
         self._outputs = self._measure()
         return dict(self._outputs)

@@ -133,26 +133,35 @@ class WheelTerrainContact:
         history, last = state
         self._history, self._last = array("d", history), array("d", last)
 
-    def apply(self, external: dict[int, tuple[float, float, float]]) -> list[float]:
+    def apply(self, external: dict[int, tuple[float, float, float]]) -> tuple[float, ...]:
         """Apply this step's ground forces (plus the held external axle torques) and
         return the four wheels' resisting torques T [N.m] (the caller subtracts them
         from the motor torques, so they act about the wheel spin axes)."""
         c, body = self.client, self.body
-        states = pb.getLinkStates(body, self.wheel_links, computeLinkVelocity=1,
-                                  computeForwardKinematics=1, physicsClientId=c)
+        # Positional PyBullet arguments: keyword parsing is a measurable share of
+        # these per-physics-step calls. getLinkStates(body, links, computeLinkVelocity,
+        # computeForwardKinematics, physicsClientId).
+        states = pb.getLinkStates(body, self.wheel_links, 1, 1, c)
         if self.native:
             out = _native.apply(states, self._params, self._history, self._last)
         else:
             out = self._apply_python(states)
-        for axle, link in enumerate(self.axle_links):
-            force, centre, torque = out[9 * axle:9 * axle + 3], out[9 * axle + 3:9 * axle + 6], \
-                out[9 * axle + 6:9 * axle + 9]
-            extra = external.get(link)
+        front, rear = self.axle_links
+        t1, t2 = out[6:9], out[15:18]
+        if external:
+            extra = external.get(front)
             if extra is not None:
-                torque = (torque[0] + extra[0], torque[1] + extra[1], torque[2] + extra[2])
-            pb.applyExternalForce(body, link, force, centre, _WORLD, physicsClientId=c)
-            pb.applyExternalTorque(body, link, torque, _WORLD, physicsClientId=c)
-        return list(out[18:22])
+                t1 = (t1[0] + extra[0], t1[1] + extra[1], t1[2] + extra[2])
+            extra = external.get(rear)
+            if extra is not None:
+                t2 = (t2[0] + extra[0], t2[1] + extra[1], t2[2] + extra[2])
+        # applyExternalForce(body, link, force, position, flags, physicsClientId),
+        # applyExternalTorque(body, link, torque, flags, physicsClientId).
+        pb.applyExternalForce(body, front, out[0:3], out[3:6], _WORLD, c)
+        pb.applyExternalTorque(body, front, t1, _WORLD, c)
+        pb.applyExternalForce(body, rear, out[9:12], out[12:15], _WORLD, c)
+        pb.applyExternalTorque(body, rear, t2, _WORLD, c)
+        return out[18:22]
 
     def _apply_python(self, states: list) -> tuple[float, ...]:
         """The law in Python, the reference of plant/_contact.c (same operations in the
