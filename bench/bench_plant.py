@@ -10,6 +10,12 @@ terrain, for three configurations measured in the same run:
 
 Run from the repository root:
     .venv/bin/python bench/bench_plant.py [--seconds 60] [--repeat 2] [--configs old,new,soil]
+                                          [--breakdown]
+
+--breakdown adds one more drive per terrain and configuration with timers around
+PyBullet's stepSimulation, the contact law's call (WheelTerrainContact.apply: one
+getLinkStates, the law, four force/torque calls) and the per-control-step sensing
+(CfmmrPlant._measure), as us per physics step (each timer adds about 0.2 us).
 
 The torques come from a wheel-speed P loop on the encoders (0.2 m/s S-turns), so the
 robot stays in the rock field and in the working regime. Prints microseconds per
@@ -31,16 +37,21 @@ WHEELS = ("axle1.theta_left", "axle1.theta_right", "axle2.theta_left", "axle2.th
 SLIPS = ("axle1.slip_left", "axle1.slip_right", "axle2.slip_left", "axle2.slip_right")
 TERRAINS = ("carpet", "sand", "sand_rock", "rough")
 CONFIGS = {"old": dict(contact="pybullet", self_collision=True, springs="pd_plugin"),
-           "new": {}, "soil": dict(contact="soil")}
+           "new": {}, "soil": dict(contact="soil"),
+           # The soil law's Python reference instead of plant/_contact.c (not in the default list).
+           "soil-py": dict(contact="soil")}
+PYTHON_LAW = {"soil-py"}
 
 
 def run(terrain: str, seconds: float, n_segments: int, physics_rate: float,
-        model: PlantModel) -> tuple[float, int, float]:
+        model: PlantModel, python_law: bool = False) -> tuple[float, int, float]:
     """(wall time [s], rock-strike steps, mean |slip|) of one 60 s drive."""
     dt = DEFAULT.rates.dt
     r_w = DEFAULT.geometry.wheel_radius
     with CfmmrPlant(terrain=terrain, seed=1, x0=-1.0, y0=-1.0, n_segments=n_segments,
                     physics_rate=physics_rate, model=model) as plant:
+        if python_law and plant._contact is not None:
+            plant._contact.native = False
         out = plant.outputs()
         prev = [out[w] for w in WHEELS]
         steps = int(round(seconds / dt))
@@ -59,6 +70,39 @@ def run(terrain: str, seconds: float, n_segments: int, physics_rate: float,
         return wall, int(out["rock_strike_steps"]), slip / (4 * steps)
 
 
+class _Timers:
+    """Wall time spent inside a few functions, by patching them for one drive."""
+
+    def __init__(self) -> None:
+        from cfmmr.plant import contact as contact_module
+        from cfmmr.plant import cfmmr_plant
+        from cfmmr.plant._pybullet import pb
+
+        self.targets = {"stepSimulation": (pb, "stepSimulation"),
+                        "contact law call": (contact_module.WheelTerrainContact, "apply"),
+                        "sensing": (cfmmr_plant.CfmmrPlant, "_measure")}
+        self.spent = dict.fromkeys(self.targets, 0.0)
+
+    def __enter__(self) -> "_Timers":
+        self._saved = {}
+        for label, (owner, name) in self.targets.items():
+            original = getattr(owner, name)
+            self._saved[label] = original
+
+            def timed(*args, _f=original, _label=label, **kwargs):
+                t = time.perf_counter()
+                try:
+                    return _f(*args, **kwargs)
+                finally:
+                    self.spent[_label] += time.perf_counter() - t
+            setattr(owner, name, timed)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for label, (owner, name) in self.targets.items():
+            setattr(owner, name, self._saved[label])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0)
@@ -68,6 +112,8 @@ def main() -> None:
     ap.add_argument("--configs", default="old,new,soil",
                     help="comma-separated subset of: " + ", ".join(CONFIGS))
     ap.add_argument("--terrains", default=",".join(TERRAINS))
+    ap.add_argument("--breakdown", action="store_true",
+                    help="also time stepSimulation, the contact law's call and the sensing")
     args = ap.parse_args()
     configs = [c.strip() for c in args.configs.split(",") if c.strip()]
     terrains = [t.strip() for t in args.terrains.split(",") if t.strip()]
@@ -81,7 +127,8 @@ def main() -> None:
         for terrain in terrains:
             for name in configs:
                 model = PlantModel(n_segments=args.n_segments, **CONFIGS[name])
-                result = run(terrain, args.seconds, args.n_segments, args.physics_rate, model)
+                result = run(terrain, args.seconds, args.n_segments, args.physics_rate, model,
+                             name in PYTHON_LAW)
                 key = (terrain, name)
                 if key not in best or result[0] < best[key][0]:
                     best[key] = result
@@ -98,6 +145,22 @@ def main() -> None:
                 ratio = f"{best[(terrain, 'old')][0] / wall:.2f}x"
             print(f"{terrain:<10} {name:<6} {per:16.1f} {args.seconds / wall:6.1f} {rocks:11d} "
                   f"{slip:12.4f} {100 * (per / carpet - 1):+9.0f}% {ratio:>10}")
+
+    if args.breakdown:
+        print(f"\nbreakdown, one {args.seconds:g} s drive each [us per physics step]")
+        print(f"{'terrain':<10} {'config':<6} {'total':>7} {'stepSimulation':>15} {'contact law call':>17} "
+              f"{'sensing':>8} {'rest':>6}")
+        for name in configs:
+            for terrain in terrains:
+                model = PlantModel(n_segments=args.n_segments, **CONFIGS[name])
+                with _Timers() as timers:
+                    wall = run(terrain, args.seconds, args.n_segments, args.physics_rate, model,
+                               name in PYTHON_LAW)[0]
+                per = {k: v / physics_steps * 1e6 for k, v in timers.spent.items()}
+                total = wall / physics_steps * 1e6
+                print(f"{terrain:<10} {name:<6} {total:7.1f} {per['stepSimulation']:15.1f} "
+                      f"{per['contact law call']:17.1f} {per['sensing']:8.1f} "
+                      f"{total - sum(per.values()):6.1f}")
 
 
 if __name__ == "__main__":
