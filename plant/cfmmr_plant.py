@@ -139,8 +139,11 @@ class CfmmrPlant:
             k = _check_real("shear_deformation_modulus", shear_deformation_modulus)
             if k <= 0:
                 raise ValueError(f"shear_deformation_modulus must be positive, got {shear_deformation_modulus!r}")
-            if isinstance(self.surface, BekkerSoil):
-                self.surface = replace(self.surface, K=k)
+            if not isinstance(self.surface, BekkerSoil):
+                raise ValueError(f"shear_deformation_modulus is a soil's (terrain sand or sand_rock with "
+                                 f"contact = soil); terrain {self.terrain.name!r} with contact "
+                                 f"{model.contact!r} has none")
+            self.surface = replace(self.surface, K=k)
         self._geometry = CollisionGeometry(
             g.wheel_radius, (g.body_length / 2.0, body_width(parameters) / 2.0, g.body_height / 2.0),
             g.ground_clearance + g.body_height / 2.0 - g.wheel_radius, _COLLISION_MARGIN)

@@ -23,10 +23,10 @@ Per wheel and physics step, from one getLinkStates call:
   hard landing gives a damper spike of tens of N for a step, which must not become a
   traction impulse); compaction/rolling resistance R against v_x.
 
-Why the normal force is ours and not PyBullet's: the ground's contact constraints
-were half of PyBullet's step (about 20 of 40 us, bench/RESULTS.md "Plant: wheel-
-terrain contact (issue 11)"), and the sinkage becomes geometric instead of a number
-computed beside a rigid contact.
+Why the normal force is ours and not PyBullet's: without the wheels' ground
+contacts PyBullet's step costs 14-16 us instead of 53-83 (bench/RESULTS.md, "Plant:
+wheel-terrain contact (issue 11)"), and the sinkage becomes geometric instead of a
+number computed beside a rigid contact.
 
 Time stepping. The law is stiff at low speed (carpet's creep: dF/du = C_s W / V, up
 to 10^4 N.s/m), beyond the explicit limit h k dF/du < 2 at h = 1 ms. So the shear
@@ -38,8 +38,10 @@ else (motor torque, frame, inertia), measured over the last step:
 a = (w_n - w_{n-1}) / h + k F_{n-1}. Hence F = c (2 w_n - w_{n-1} + h k F_{n-1}) / (1 + h k c):
 exact in steady slip, stable for any stiffness as long as k is at least half the
 true response (k uses the lightest module's effective mass at a wheel, an over-estimate).
-The normal spring is soft enough for the explicit step (h^2 k_n / m_eff < 0.1, h c_n /
-m_eff < 1 at the static load; NormalContact).
+The normal spring and damper are explicit (evaluated at the start of the step); at
+the static load, with m a quarter of the robot, h^2 k / m is about 0.01 and h c / m
+about 0.2, far inside the explicit limits (60 s of driving on every terrain stays
+bounded: tests/plant/test_plant_errors_and_stability.py).
 """
 from __future__ import annotations
 
@@ -91,7 +93,6 @@ class WheelTerrainContact:
             stiffness = static_load / (ws.exponent * (ws.load_gain * static_load) ** ws.exponent)
         else:
             stiffness = surface.normal_stiffness
-        self.normal_stiffness_static = stiffness
         self.normal_damping = 2.0 * NORMAL_DAMPING_RATIO * math.sqrt(stiffness * share)
         self.native = _native is not None
         self._params = self._native_params()

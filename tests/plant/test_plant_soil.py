@@ -136,6 +136,9 @@ def test_a_users_shear_deformation_modulus_replaces_the_published_one(K):
         assert w["torque"] == pytest.approx(torque, rel=0.05)
     with pytest.raises(ValueError, match="shear_deformation_modulus must be positive"):
         CfmmrPlant(contact="soil", terrain="sand", shear_deformation_modulus=0.0)
+    for terrain, contact in (("carpet", "soil"), ("sand", "pybullet")):    # no soil to change
+        with pytest.raises(ValueError, match=f"terrain '{terrain}' with contact '{contact}' has none"):
+            CfmmrPlant(contact=contact, terrain=terrain, shear_deformation_modulus=K)
 
 
 @pytest.mark.parametrize("slip", [0.002, 0.01, 0.05, 0.3])
