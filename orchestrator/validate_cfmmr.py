@@ -7,7 +7,8 @@ refuses exactly what the FMU would refuse at initialization, but with the
 file and line (tests/orchestrator/test_validate_values.py):
 
 * CfmmrPlant ``terrain``: one of components.parameters.TERRAINS; ``contact``: one of
-  plant.model.CONTACT_MODES;
+  plant.model.CONTACT_MODES; ``shear_deformation_modulus`` only with a soil (a sand
+  terrain and contact = soil);
 * CfmmrPlant and SensorFusion ``gauge_positions``: comma-separated, strictly
   increasing arc fractions s_j/L in [0, 1] (on the frame);
 * CfmmrPlant: every communication step (step_size * decimation, and the
@@ -61,6 +62,25 @@ def check_contact(scenario: "Scenario", inst: str, md: Any) -> list[Problem]:
     from ..plant.model import CONTACT_MODES
 
     return _one_of(scenario, inst, md, "contact", "contact model", CONTACT_MODES)
+
+
+def check_soil_parameter(scenario: "Scenario", inst: str, md: Any) -> list[Problem]:
+    """``shear_deformation_modulus`` (non-zero) needs a soil to change: a terrain with
+    a Bekker soil and contact = soil (plant.CfmmrPlant refuses it otherwise)."""
+    from ..plant.soil import TERRAIN_SURFACES, BekkerSoil
+
+    value, given = _value(scenario, inst, md, "shear_deformation_modulus")
+    if not given or value in (0, 0.0) or isinstance(value, bool) or not isinstance(value, (int, float)):
+        return []
+    terrain, _ = _value(scenario, inst, md, "terrain")
+    contact, _ = _value(scenario, inst, md, "contact")
+    if contact == "soil" and isinstance(TERRAIN_SURFACES.get(terrain), BekkerSoil):
+        return []
+    soils = sorted(t for t, s in TERRAIN_SURFACES.items() if isinstance(s, BekkerSoil))
+    return [scenario.problem("error", f"instances.{inst}.parameters.shear_deformation_modulus",
+                             f"{inst}.shear_deformation_modulus is a soil's; terrain {terrain!r} with "
+                             f"contact {contact!r} has none",
+                             f"set contact = \"soil\" and terrain one of {', '.join(soils)}, or drop it")]
 
 
 def check_gauge_positions(scenario: "Scenario", inst: str, md: Any) -> list[Problem]:
@@ -133,7 +153,8 @@ def check_lengths(scenario: "Scenario", inst: str, md: Any) -> list[Problem]:
 
 
 CHECKS: dict[str, list[Callable[["Scenario", str, Any], list[Problem]]]] = {
-    "CfmmrPlant": [check_terrain, check_contact, check_gauge_positions, check_physics_steps],
+    "CfmmrPlant": [check_terrain, check_contact, check_soil_parameter, check_gauge_positions,
+                   check_physics_steps],
     "SensorFusion": [check_axle, check_gauge_positions, check_lengths],
     "KinematicController": [check_lengths],
     "DynamicController": [check_axle, check_lengths],

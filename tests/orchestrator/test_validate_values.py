@@ -233,6 +233,27 @@ def test_cfmmr_values_the_fmus_refuse_are_refused_at_their_lines(tmp_path, monke
     ]
 
 
+def test_a_soil_parameter_without_a_soil_is_refused_at_its_line(tmp_path, monkeypatch, contract_mds):
+    monkeypatch.chdir(tmp_path)
+    write("k.toml", """
+        extends = "builtin:default"
+        [instances.plant.parameters]
+        shear_deformation_modulus = 0.002
+    """)
+    assert errors_of("k.toml", model_descriptions=contract_mds) == [
+        "k.toml:3: instances.plant.parameters.shear_deformation_modulus: plant.shear_deformation_modulus "
+        "is a soil's; terrain 'carpet' with contact 'pybullet' has none (hint: set contact = \"soil\" and "
+        "terrain one of sand, sand_rock, or drop it)"]
+    write("ok.toml", """
+        extends = "builtin:default"
+        [instances.plant.parameters]
+        terrain = "sand"
+        contact = "soil"
+        shear_deformation_modulus = 0.002
+    """)
+    assert errors_of("ok.toml", model_descriptions=contract_mds) == []
+
+
 def test_a_plant_decimation_or_a_short_last_step_off_the_physics_grid_is_refused(tmp_path, monkeypatch,
                                                                                  contract_mds):
     monkeypatch.chdir(tmp_path)
