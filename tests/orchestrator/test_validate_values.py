@@ -251,7 +251,8 @@ def test_a_soil_parameter_without_a_soil_is_refused_at_its_line(tmp_path, monkey
         contact = "soil"
         shear_deformation_modulus = 0.002
     """)
-    assert errors_of("ok.toml", model_descriptions=contract_mds) == []
+    scenario = load_scenario("ok.toml", model_descriptions=contract_mds)      # no ScenarioError
+    assert scenario.instances["plant"].parameters["shear_deformation_modulus"] == 0.002
 
 
 def test_a_plant_decimation_or_a_short_last_step_off_the_physics_grid_is_refused(tmp_path, monkeypatch,
