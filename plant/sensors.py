@@ -119,29 +119,27 @@ def axle_motion(quaternion: tuple[float, float, float, float], d: float,
     else:
         yaw = yaw_of(quaternion)
         (fx, fy, fz), left, right = axle_vectors(quaternion, d)
-    l0, l1, l2 = lin
+    heading = (fx, fy, fz)
+    return (yaw, _slip(lin, ang, heading, left, r_w * rate_left),
+            _slip(lin, ang, heading, right, r_w * rate_right), left, right)
+
+
+def _slip(lin: tuple[float, float, float], ang: tuple[float, float, float],
+          heading: tuple[float, float, float], offset: tuple[float, float, float],
+          v_roll: float) -> float:
+    """(v_roll - v_long) / max(|v_roll|, |v_long|, SLIP_SPEED_FLOOR) of the wheel at
+    `offset` from the axle origin: v_long is its centre velocity lin + ang x offset
+    along the heading; max's comparisons in max's order."""
+    rx, ry, rz = offset
     a0, a1, a2 = ang
-    floor = SLIP_SPEED_FLOOR
-    # The two wheels written out (a loop costs a fair share here). max(|v_roll|,
-    # |v_long|, floor) is spelt out too: max's comparisons in max's order.
-    rx, ry, rz = left
-    v_long = (l0 + a1 * rz - a2 * ry) * fx + (l1 + a2 * rx - a0 * rz) * fy + (l2 + a0 * ry - a1 * rx) * fz
-    v_roll = r_w * rate_left
+    v_long = ((lin[0] + a1 * rz - a2 * ry) * heading[0] + (lin[1] + a2 * rx - a0 * rz) * heading[1]
+              + (lin[2] + a0 * ry - a1 * rx) * heading[2])
     denom, speed = abs(v_roll), abs(v_long)
     if speed > denom:
         denom = speed
-    if floor > denom:
-        denom = floor
-    slip_left = (v_roll - v_long) / denom
-    rx, ry, rz = right
-    v_long = (l0 + a1 * rz - a2 * ry) * fx + (l1 + a2 * rx - a0 * rz) * fy + (l2 + a0 * ry - a1 * rx) * fz
-    v_roll = r_w * rate_right
-    denom, speed = abs(v_roll), abs(v_long)
-    if speed > denom:
-        denom = speed
-    if floor > denom:
-        denom = floor
-    return yaw, slip_left, (v_roll - v_long) / denom, left, right
+    if SLIP_SPEED_FLOOR > denom:
+        denom = SLIP_SPEED_FLOOR
+    return (v_roll - v_long) / denom
 
 
 @dataclass(frozen=True)
