@@ -49,7 +49,28 @@ def capability_flags(spec: ModelSpec, model_identifier: str, *, native: bool = F
     }
 
 
-def _start_text(v: Variable) -> str:
+def add_units_logs_experiment(root: ET.Element, spec: ModelSpec, log_categories: dict[str, str]) -> list[str]:
+    """UnitDefinitions, LogCategories and DefaultExperiment, in that order (the same
+    elements in FMI 2.0 and 3.0, modeldescription3.py); returns the units used."""
+    used = sorted({v.unit for v in spec.variables if v.unit})
+    if used:
+        units = ET.SubElement(root, "UnitDefinitions")
+        for name in used:
+            exponents, displays = UNITS[name]
+            unit = ET.SubElement(units, "Unit", {"name": name})
+            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in exponents.items()})
+            for dname, factor in displays:
+                ET.SubElement(unit, "DisplayUnit", {"name": dname, "factor": repr(factor)})
+
+    cats = ET.SubElement(root, "LogCategories")
+    for name, text in log_categories.items():
+        ET.SubElement(cats, "Category", {"name": name, "description": text})
+
+    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stepSize": repr(spec.step_size)})
+    return used
+
+
+def start_text(v: Variable) -> str:
     if v.type == "Real":
         return repr(float(v.start))
     if v.type == "Integer":
@@ -59,7 +80,7 @@ def _start_text(v: Variable) -> str:
     return str(v.start)
 
 
-def _number_text(v: Variable, x: float) -> str:
+def number_text(v: Variable, x: float) -> str:
     return repr(float(x)) if v.type == "Real" else str(int(x))
 
 
@@ -87,21 +108,7 @@ def model_description(spec: ModelSpec, guid: str, generation_tool: str, *,
         for name in source_files:
             ET.SubElement(files, "File", {"name": name})
 
-    used = sorted({v.unit for v in spec.variables if v.unit})
-    if used:
-        units = ET.SubElement(root, "UnitDefinitions")
-        for name in used:
-            exponents, displays = UNITS[name]
-            unit = ET.SubElement(units, "Unit", {"name": name})
-            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in exponents.items()})
-            for dname, factor in displays:
-                ET.SubElement(unit, "DisplayUnit", {"name": dname, "factor": repr(factor)})
-
-    cats = ET.SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES.items():
-        ET.SubElement(cats, "Category", {"name": name, "description": text})
-
-    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stepSize": repr(spec.step_size)})
+    add_units_logs_experiment(root, spec, LOG_CATEGORIES)
 
     mv = ET.SubElement(root, "ModelVariables")
     for vr, v in enumerate(spec.variables):
@@ -114,11 +121,11 @@ def model_description(spec: ModelSpec, guid: str, generation_tool: str, *,
         if v.unit:
             tattrs["unit"] = v.unit
         if v.min is not None:
-            tattrs["min"] = _number_text(v, v.min)
+            tattrs["min"] = number_text(v, v.min)
         if v.max is not None:
-            tattrs["max"] = _number_text(v, v.max)
+            tattrs["max"] = number_text(v, v.max)
         if v.start is not None:
-            tattrs["start"] = _start_text(v)
+            tattrs["start"] = start_text(v)
         ET.SubElement(sv, v.type, tattrs)
 
     index = {v.name: i + 1 for i, v in enumerate(spec.variables)}

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-from .contract import UNITS
-from .runtime.spec import ModelSpec, Variable
+from .modeldescription import add_units_logs_experiment, number_text, start_text
+from .runtime.spec import ModelSpec
 
 LOG_CATEGORIES = {
     "logStatusWarning": "Log messages with fmi3Warning status.",
@@ -57,20 +57,6 @@ def capability_flags(spec: ModelSpec, model_identifier: str) -> dict[str, str]:
     }
 
 
-def _start_text(v: Variable) -> str:
-    if v.type == "Real":
-        return repr(float(v.start))
-    if v.type == "Integer":
-        return str(int(v.start))
-    if v.type == "Boolean":
-        return "true" if v.start else "false"
-    return str(v.start)
-
-
-def _number_text(v: Variable, x: float) -> str:
-    return repr(float(x)) if v.type == "Real" else str(int(x))
-
-
 def model_description(spec: ModelSpec, token: str, generation_tool: str) -> bytes:
     """The FMI 3.0 modelDescription.xml of `spec` (modelIdentifier = spec.name).
     FMI 3.0 declares the source files in sources/buildDescription.xml
@@ -85,21 +71,7 @@ def model_description(spec: ModelSpec, token: str, generation_tool: str) -> byte
     })
     ET.SubElement(root, "CoSimulation", capability_flags(spec, spec.name))
 
-    used = sorted({v.unit for v in spec.variables if v.unit})
-    if used:
-        units = ET.SubElement(root, "UnitDefinitions")
-        for name in used:
-            exponents, displays = UNITS[name]
-            unit = ET.SubElement(units, "Unit", {"name": name})
-            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in exponents.items()})
-            for dname, factor in displays:
-                ET.SubElement(unit, "DisplayUnit", {"name": dname, "factor": repr(factor)})
-
-    cats = ET.SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES.items():
-        ET.SubElement(cats, "Category", {"name": name, "description": text})
-
-    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stepSize": repr(spec.step_size)})
+    used = add_units_logs_experiment(root, spec, LOG_CATEGORIES)
 
     mv = ET.SubElement(root, "ModelVariables")
     time_attrs = {"name": "time", "valueReference": str(time_value_reference(spec)),
@@ -116,14 +88,14 @@ def model_description(spec: ModelSpec, token: str, generation_tool: str) -> byte
         if v.unit and v.type == "Real":
             attrs["unit"] = v.unit
         if v.min is not None:
-            attrs["min"] = _number_text(v, v.min)
+            attrs["min"] = number_text(v, v.min)
         if v.max is not None:
-            attrs["max"] = _number_text(v, v.max)
+            attrs["max"] = number_text(v, v.max)
         if v.start is not None and v.causality != "output" and v.type != "String":
-            attrs["start"] = _start_text(v)
+            attrs["start"] = start_text(v)
         el = ET.SubElement(mv, FMI3_TYPE[v.type], attrs)
         if v.type == "String" and v.start is not None and v.causality != "output":
-            ET.SubElement(el, "Start", {"value": _start_text(v)})
+            ET.SubElement(el, "Start", {"value": start_text(v)})
 
     vref = {v.name: i for i, v in enumerate(spec.variables)}
     params = [vref[v.name] for v in spec.by_causality("parameter")]
