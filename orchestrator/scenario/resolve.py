@@ -154,7 +154,7 @@ def resolve(merged: Merged, chain: list[Layer], fmu_dir: Path, out: Collector, b
         ref = fmu_entry.value
         if is_project_fmu(ref) and build:
             # Built when missing and rebuilt when stale (its sources changed since):
-            # an up-to-date check of the four FMUs costs about 60 ms.
+            # an up-to-date FMU costs only its fingerprint (hashing its sources).
             to_build.setdefault(ref, []).append(inst)
         elif not fmu.is_file():
             if is_project_fmu(ref):
