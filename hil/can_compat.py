@@ -22,9 +22,19 @@ module relies on.
   ``flush_deferred()`` sends them in one write: one system call per cycle instead
   of one per frame (over TCP each ``send`` wakes the receiving process, which under
   SCHED_OTHER can take the CPU from the loop inside the call; bench/RESULTS.md).
+  While deferring, ``send`` formats the frame's ASCII line itself into that one
+  preallocated buffer (a cached header per id and DLC, the payload hex-encoded in
+  one call), without python-can's f-strings and ``str.encode`` per frame.
+* ``WholeLineSlcanBus.drain(table, now, cap)``: the gateway's per-cycle receive in
+  bulk (one ``read`` of every pending byte, the lines parsed in place, every frame
+  handed to its handler in ``table`` as one reused ``can.Message``), instead of one
+  ``recv`` per frame, each building a ``can.Message`` from a ``str`` line
+  (bench/hil/profile_hil.py; the frames and bytes against hand-checked lines in
+  tests/hil/test_frame_paths.py).
 """
 from __future__ import annotations
 
+import binascii
 import importlib
 import time
 from typing import Any
@@ -49,6 +59,12 @@ def interface_class(interface: str) -> type[can.BusABC]:
 
 
 _WHOLE_LINE_SLCAN: type[can.BusABC] | None = None
+
+
+def frame_head(arbitration_id: int, dlc: int, extended: bool) -> bytes:
+    """The SLCAN line's head of a data frame: ``t`` + 3 hex digits (``T`` + 8 for a
+    29-bit id) + the DLC digit, as python-can's ``slcanBus.send`` writes it."""
+    return (b"T%08X%d" if extended else b"t%03X%d") % (arbitration_id, dlc)
 _CHUNK = 4096
 _IDLE_S = 0.0002        # poll interval of a blocking recv while nothing is pending
 
@@ -83,6 +99,11 @@ def whole_line_slcan_class() -> type[can.BusABC]:
                 # for the base class, which takes them from ``_queue`` first.
                 port = self.serialPortOrig
                 port.timeout = 0            # a read returns what is there, the wait is ours
+                if self._buffer.find(self._OK) >= 0 or self._buffer.find(self._ERROR) >= 0:
+                    # complete lines left by drain() (its per-cycle cap) come first
+                    _split_lines(self._buffer, self._queue, (self._OK[0], self._ERROR[0]))
+                    if self._queue.qsize():
+                        return self._queue.get_nowait()
                 deadline = None if timeout is None else time.perf_counter() + timeout
                 while True:
                     chunk = port.read(_CHUNK)
@@ -98,24 +119,114 @@ def whole_line_slcan_class() -> type[can.BusABC]:
                     time.sleep(_IDLE_S if deadline is None else min(_IDLE_S, deadline - now))
 
             defer_writes = False      # set by the gateway's loop: frames go out at flush_deferred()
-            _pending: bytearray | None = None
+            _out: bytearray | None = None     # the cycle's lines, written at offset _out_n
+            _out_n = 0
+            _heads: dict | None = None
+            _rx_msg: can.Message | None = None
+
+            def _put(self, data: bytes) -> None:
+                out = self._out
+                if out is None:
+                    out = self._out = bytearray(_CHUNK)
+                n = self._out_n
+                m = n + len(data)
+                if m > len(out):                 # more than a cycle ever sent so far: grow once
+                    out.extend(bytes(max(m, 2 * len(out)) - len(out)))
+                out[n:m] = data                  # same-length slice assignment: in place
+                self._out_n = m
 
             def _write(self, string: str) -> None:
                 if self.defer_writes:
-                    if self._pending is None:
-                        self._pending = bytearray()
-                    self._pending += string.encode()
-                    self._pending += self.LINE_TERMINATOR
+                    self._put(string.encode() + self.LINE_TERMINATOR)
                 else:
                     super()._write(string)
+
+            def send(self, msg: can.Message, timeout: float | None = None) -> None:
+                if not self.defer_writes or msg.is_remote_frame or msg.is_fd:
+                    super().send(msg, timeout)
+                    return
+                heads = self._heads
+                if heads is None:
+                    heads = self._heads = {}
+                dlc = msg.dlc
+                key = msg.arbitration_id << 5 | dlc << 1 | msg.is_extended_id
+                head = heads.get(key)
+                if head is None:
+                    head = heads[key] = frame_head(msg.arbitration_id, dlc, msg.is_extended_id)
+                self._put(head)
+                self._put(binascii.b2a_hex(msg.data[:dlc]).upper())
+                self._put(b"\r")
+
+            def drain(self, table: dict, now: float, cap: int) -> tuple[int, int]:
+                """Hand every frame received since the last call (at most ``cap``) to its
+                handler ``table[arbitration_id](msg, now)``; returns (frames, frames
+                without a handler). ``msg`` is one ``can.Message`` reused for every frame:
+                a handler reads it and keeps nothing of it but values (its ``data`` is a
+                new ``bytes`` per frame, so a copy of that is safe to keep)."""
+                msg = self._rx_msg
+                if msg is None:
+                    msg = self._rx_msg = can.Message(is_extended_id=False)
+                buf = self._buffer
+                if self._queue.qsize():          # lines an earlier recv() queued (rare): first, in order
+                    queued = []
+                    while self._queue.qsize():
+                        queued.append(self._queue.get_nowait())
+                    buf[:0] = "".join(queued).encode()
+                port = self.serialPortOrig
+                port.timeout = 0
+                while True:
+                    chunk = port.read(_CHUNK)
+                    if not chunk:
+                        break
+                    buf += chunk
+                    if len(chunk) < _CHUNK:
+                        break
+                n = unknown = 0
+                start = 0
+                find = buf.find
+                unhex = binascii.unhexlify
+                while n < cap:
+                    end = find(13, start)        # CR
+                    if end < 0:
+                        break
+                    bel = find(7, start, end)    # an error reply (BEL) inside: skip up to it
+                    if bel >= 0:
+                        start = bel + 1
+                        continue
+                    kind = buf[start]
+                    if kind == 116 or kind == 114:           # 't', 'r': 11-bit id
+                        lo, ext = start + 4, False
+                    elif kind == 84 or kind == 82:           # 'T', 'R': 29-bit id
+                        lo, ext = start + 9, True
+                    else:                                    # an acknowledgement ('z', 'Z', '') or other reply
+                        start = end + 1
+                        continue
+                    cid = int(buf[start + 1:lo], 16)
+                    dlc = buf[lo] - 48
+                    remote = kind == 114 or kind == 82
+                    msg.arbitration_id = cid
+                    msg.is_extended_id = ext
+                    msg.is_remote_frame = remote
+                    msg.dlc = dlc
+                    msg.data = b"" if remote else unhex(buf[lo + 1:lo + 1 + 2 * dlc])
+                    start = end + 1
+                    n += 1
+                    handler = table.get(cid)
+                    if handler is None:
+                        unknown += 1
+                    else:
+                        handler(msg, now)
+                if start:
+                    del buf[:start]
+                return n, unknown
 
             def flush_deferred(self) -> None:
                 """Write the frames of this cycle in one write (one syscall, one USB
                 transfer on an adapter) instead of one per frame."""
-                pending = self._pending
-                if pending:
-                    self.serialPortOrig.write(bytes(pending))
-                    pending.clear()
+                n = self._out_n
+                if n:
+                    self._out_n = 0
+                    self.serialPortOrig.write(memoryview(self._out)[:n])
 
             def _recv_internal(self, timeout: float | None):
                 msg, filtered = super()._recv_internal(timeout)

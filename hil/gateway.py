@@ -113,6 +113,8 @@ class Gateway:
         # from start-up on (the blocking set-up before, e.g. CiA 402 SDO, needs each
         # request on the wire at once), flushed at the end of every write().
         self._deferring = [(name, b) for name, b in self.buses.items() if hasattr(b, "flush_deferred")]
+        # Per bus, bound once: its dispatch table and the transport's bulk receive if it has one.
+        self._rx = [(name, b, self.dispatch[name], getattr(b, "drain", None)) for name, b in self.buses.items()]
 
     # ------------------------------------------------------------------ context manager
     def __enter__(self) -> "Gateway":
@@ -287,8 +289,20 @@ class Gateway:
         self._now = now
         cap = self.cfg.realtime.max_rx_per_cycle
         c = self.counters
-        for bname, bus in self.buses.items():
-            table = self.dispatch[bname]
+        for bname, bus, table, drain in self._rx:
+            if drain is not None:
+                # The transport's bulk receive (hil/can_compat.py: SLCAN): every pending
+                # frame straight to its handler, no can.Message built per frame.
+                try:
+                    n, unknown = drain(table, now, cap)
+                except (can.CanError, OSError) as exc:
+                    self._fault(FaultClass.C, None, f"recv() failed on bus {bname!r}: {exc}")
+                    continue
+                c["rx_unknown"] += unknown
+                if n >= cap:
+                    c["rx_cap_hit"] += 1
+                c["rx_frames"] += n
+                continue
             n = 0
             while n < cap:
                 try:

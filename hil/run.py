@@ -122,7 +122,7 @@ def run_hil(scenario: Any, cfg: GatewayConfig, *, out_dir: Path, emulate: bool =
             gateway = stack.enter_context(Gateway(replace(cfg, buses={bname: BusConfig(
                 bname, {"interface": "slcan", "channel": rig.url})})))
             shared = rig.truth
-            truth = lambda: shared  # noqa: E731 - emulation-only ground truth, read from the rig's shared array
+            truth = shared.snapshot   # emulation-only ground truth: one read of the rig's shared array per call
             start_values = {k: shared[k] for k in shared}
         else:
             gateway = stack.enter_context(Gateway(cfg))

@@ -18,6 +18,12 @@ Step semantics: the loop calls ``gateway.poll()`` before ``master.step()``; in
 ``do_step`` the torques set for this tick go through the safety chain and onto
 the bus. Outputs do not depend on inputs within a step (no feedthrough): the
 feedback is what arrived before the tick (one-cycle transport delay).
+
+``bind`` (the master's per-cycle path) pre-binds every output to where its value
+lives (an axis' state, a gateway list, a signal reader, the ground truth) in
+typed groups: ``pull`` is one loop per group, with no closure call per variable,
+and the ground truth is read once per cycle (a consistent snapshot of the rig
+process' shared array), not once per variable.
 """
 from __future__ import annotations
 
@@ -46,13 +52,17 @@ class GatewaySlave(Slave):
         self.variables: dict[str, VariableInfo] = {}
         self._in_axis: dict[str, int] = {}
         self._out_src: dict[str, Callable[[], float]] = {}
+        # output name -> (group, *where): how bind()'s pull reads it without a call per variable
+        self._where: dict[str, tuple] = {}
 
-        def add(name: str, causality: str, typ: str, start: Any, src: Callable[[], float] | None = None) -> None:
+        def add(name: str, causality: str, typ: str, start: Any, src: Callable[[], float] | None = None,
+                where: tuple | None = None) -> None:
             nonlocal vr
             self.variables[name] = VariableInfo(name, causality, typ, vr, start)
             vr += 1
             if src is not None:
                 self._out_src[name] = src
+                self._where[name] = where if where is not None else ("call", src)
 
         for b in bindings:
             i = gateway.axis_index(b.axis)
@@ -61,19 +71,22 @@ class GatewaySlave(Slave):
                 self._in_axis[b.torque_input] = i
             if b.position_output:
                 p = gateway.profiles[i]
-                add(b.position_output, "output", "Real", float(starts.get(b.position_output, 0.0)),
-                    self._theta_source(p, float(starts.get(b.position_output, 0.0))))
+                start = float(starts.get(b.position_output, 0.0))
+                add(b.position_output, "output", "Real", start, self._theta_source(p, start),
+                    ("theta", p.state, start))
         connected = {c.src_var for c in scenario.connections if c.src == self.name}
         missing = []
         for var in sorted(connected - set(self.variables)):
             if var.startswith("strain"):
                 start = float(starts.get(var, 0.0))
                 if cfg.strain == "signals":
-                    add(var, "output", "Real", start, lambda v=var, s=start: gateway.strain_value(v, s))
+                    add(var, "output", "Real", start, lambda v=var, s=start: gateway.strain_value(v, s),
+                        self._strain_where(gateway, var, start))
                 else:
-                    add(var, "output", "Real", start, lambda s=start: s)
+                    add(var, "output", "Real", start, lambda s=start: s, ("const", start))
             elif ground_truth is not None:
-                add(var, "output", "Real", float(starts.get(var, 0.0)), lambda v=var: float(ground_truth()[v]))
+                add(var, "output", "Real", float(starts.get(var, 0.0)), lambda v=var: float(ground_truth()[v]),
+                    ("truth", var))
             else:
                 missing.append(var)
         if missing:
@@ -82,16 +95,19 @@ class GatewaySlave(Slave):
                 None, "axis", "map it with an axis' position_port or drop the connection") for v in missing])
         for b in bindings:
             i = gateway.axis_index(b.axis)
-            add(f"{b.axis}.tau_applied", "output", "Real", 0.0, lambda i=i: gateway.tau_applied[i])
-            add(f"{b.axis}.saturated", "output", "Boolean", False, lambda i=i: float(gateway.saturated[i]))
-            add(f"{b.axis}.valid", "output", "Boolean", False, lambda i=i: float(gateway.valid[i]))
+            add(f"{b.axis}.tau_applied", "output", "Real", 0.0, lambda i=i: gateway.tau_applied[i],
+                ("item", gateway.tau_applied, i))
+            add(f"{b.axis}.saturated", "output", "Boolean", False, lambda i=i: float(gateway.saturated[i]),
+                ("item", gateway.saturated, i))
+            add(f"{b.axis}.valid", "output", "Boolean", False, lambda i=i: float(gateway.valid[i]),
+                ("item", gateway.valid, i))
             add(f"{b.axis}.age", "output", "Real", 0.0,
-                lambda i=i: gateway.age[i] if math.isfinite(gateway.age[i]) else -1.0)
-        add("gw_mode", "output", "Integer", 0, lambda: float(gateway.mode))
+                lambda i=i: gateway.age[i] if math.isfinite(gateway.age[i]) else -1.0, ("age", i))
+        add("gw_mode", "output", "Integer", 0, lambda: float(gateway.mode), ("mode",))
         if ground_truth is not None:
             for var in ground_truth():
                 if var not in self.variables and not var.startswith("strain"):
-                    add(var, "output", "Real", 0.0, lambda v=var: float(ground_truth()[v]))
+                    add(var, "output", "Real", 0.0, lambda v=var: float(ground_truth()[v]), ("truth", var))
         self.feedthrough = {n: set() for n, v in self.variables.items() if v.causality == "output"}
         self._time = 0.0
 
@@ -101,6 +117,15 @@ class GatewaySlave(Slave):
             q = p.state.q
             return q if math.isfinite(q) else start
         return src
+
+    @staticmethod
+    def _strain_where(gateway: Gateway, port: str, start: float) -> tuple:
+        """The signal reader that owns ``port`` (its ``values`` dict, read per cycle), or
+        the start value held when no reader has it (as ``Gateway.strain_value``)."""
+        for r in gateway.readers:
+            if any(s.port == port for s in r.signals):
+                return ("signal", r.values, port, start)
+        return ("const", start)
 
     # -- Slave -----------------------------------------------------------------------
     def instantiate(self) -> None:
@@ -129,19 +154,49 @@ class GatewaySlave(Slave):
             raise SlaveError(self.name, self._time, f"{e.args[0]!r} is not a gateway output") from None
 
     def bind(self, inputs: Sequence[str], in_buf: np.ndarray, outputs: Sequence[str], out_buf: np.ndarray):
-        idx = [self._in_axis[n] for n in inputs]
-        srcs = [self._out_src[n] for n in outputs]
-        cmd = self.gateway.tau_cmd
-        pairs = list(enumerate(idx))
-        outs = list(enumerate(srcs))
+        """(push, pull) over typed, pre-bound groups (module docstring); every value as
+        :meth:`get` returns it (tests/hil/test_cli_slave.py compares the two)."""
+        gw = self.gateway
+        cmd = gw.tau_cmd
+        pairs = [(k, self._in_axis[n]) for k, n in enumerate(inputs)]
+        groups: dict[str, list] = {"theta": [], "signal": [], "const": [], "truth": [], "item": [], "age": [],
+                                   "mode": [], "call": []}
+        for k, n in enumerate(outputs):
+            if n not in self._where:
+                raise SlaveError(self.name, self._time, f"{n!r} is not a gateway output")
+            kind, *where = self._where[n]
+            groups[kind].append((k, *where))
+        thetas, signals, consts = groups["theta"], groups["signal"], groups["const"]
+        truths, items, ages, modes, calls = groups["truth"], groups["item"], groups["age"], groups["mode"], groups["call"]
+        age = gw.age
+        truth = self._truth
+        isfinite = math.isfinite
 
         def push() -> None:
             for k, i in pairs:
                 cmd[i] = float(in_buf[k])
 
         def pull() -> None:
-            for k, s in outs:
-                out_buf[k] = s()
+            for k, st, start in thetas:
+                q = st.q
+                out_buf[k] = q if isfinite(q) else start
+            for k, values, port, start in signals:
+                out_buf[k] = values.get(port, start)
+            for k, start in consts:
+                out_buf[k] = start
+            for k, lst, i in items:
+                out_buf[k] = lst[i]
+            for k, i in ages:
+                a = age[i]
+                out_buf[k] = a if isfinite(a) else -1.0
+            for (k,) in modes:
+                out_buf[k] = gw.mode
+            if truths:
+                snap = truth()          # once per cycle: one consistent read of the plant's outputs
+                for k, key in truths:
+                    out_buf[k] = snap[key]
+            for k, src in calls:
+                out_buf[k] = src()
 
         return push, pull
 

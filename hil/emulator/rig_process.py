@@ -53,9 +53,10 @@ class SharedTruth(Mapping[str, float]):
         self._buf = buf
         self._keys = list(keys)
         self._index = {k: i + 1 for i, k in enumerate(self._keys)}
-        self._values = [0.0] * len(self._keys)
-        self._scratch = [0.0] * len(self._keys)      # two preallocated lists, swapped on a consistent read
+        self._values: tuple = (0.0,) * len(self._keys)
+        self._all = struct.Struct(f"<{len(self._keys)}d")     # every output in one unpack
         self._seq = -1.0
+        self._view = _Snapshot(self)
 
     def _refresh(self) -> None:
         buf = self._buf
@@ -67,22 +68,44 @@ class SharedTruth(Mapping[str, float]):
                 return
             if seq % 2:
                 continue
-            values = self._scratch
-            for i in range(len(values)):
-                values[i] = _SLOT.unpack_from(buf, 8 * i + 8)[0]
+            values = self._all.unpack_from(buf, 8)
             if _SLOT.unpack_from(buf, 0)[0] == seq:
-                self._values, self._scratch, self._seq = values, self._values, seq
+                self._values, self._seq = values, seq
                 return
 
     def __getitem__(self, key: str) -> float:
         self._refresh()
         return self._values[self._index[key] - 1]
 
+    def snapshot(self) -> Mapping[str, float]:
+        """Refresh once and return a view of that read (indexing it reads no shared
+        memory): the gateway slave reads every plant output of a cycle from one
+        consistent snapshot."""
+        self._refresh()
+        return self._view
+
     def __iter__(self) -> Iterator[str]:
         return iter(self._keys)
 
     def __len__(self) -> int:
         return len(self._keys)
+
+
+class _Snapshot(Mapping[str, float]):
+    """The values of a :class:`SharedTruth` as of its last refresh."""
+
+    def __init__(self, owner: SharedTruth):
+        self._owner = owner
+
+    def __getitem__(self, key: str) -> float:
+        o = self._owner
+        return o._values[o._index[key] - 1]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._owner._keys)
+
+    def __len__(self) -> int:
+        return len(self._owner._keys)
 
 
 class RigProcess:
