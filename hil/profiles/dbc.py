@@ -19,6 +19,7 @@ from typing import Any, Callable
 import can
 
 from ..config import AxisConfig, GatewayConfig, SignalConfig, dbc_ids, load_dbc, resolve_dbc_path
+from ..signal_codec import LittleEndianDecoder
 from .base import TWO_PI, CyclicFrame, DriveProfile, Report, register_profile
 
 
@@ -198,13 +199,20 @@ class SignalReader:
         self._counter = -1
         self.malformed = 0
         self.rejected = 0
+        self._fast = LittleEndianDecoder.compile(self.msg)     # None: cantools decodes (hil/signal_codec.py)
 
     def on_frame(self, msg: can.Message, now: float) -> None:
-        try:
-            v = self.msg.decode(bytes(msg.data), decode_choices=False, allow_truncated=False)
-        except Exception:  # noqa: BLE001
-            self.malformed += 1
-            return
+        if self._fast is not None:
+            v = self._fast.decode(msg.data)
+            if v is None:
+                self.malformed += 1
+                return
+        else:
+            try:
+                v = self.msg.decode(bytes(msg.data), decode_choices=False, allow_truncated=False)
+            except Exception:  # noqa: BLE001
+                self.malformed += 1
+                return
         if self.counter_signal:
             c = int(v[self.counter_signal])
             if not _counter_ok(self._counter, c, self._bits):
