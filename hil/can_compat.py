@@ -34,9 +34,10 @@ module relies on.
 """
 from __future__ import annotations
 
-import binascii
 import importlib
+import socket
 import time
+from binascii import b2a_hex, unhexlify
 from typing import Any
 
 import can
@@ -119,15 +120,23 @@ def whole_line_slcan_class() -> type[can.BusABC]:
                     time.sleep(_IDLE_S if deadline is None else min(_IDLE_S, deadline - now))
 
             defer_writes = False      # set by the gateway's loop: frames go out at flush_deferred()
-            _out: bytearray | None = None     # the cycle's lines, written at offset _out_n
             _out_n = 0
-            _heads: dict | None = None
-            _rx_msg: can.Message | None = None
+
+            def __init__(self, *args: Any, **kwargs: Any) -> None:
+                self._out = bytearray(_CHUNK)     # the cycle's lines, written at offset _out_n
+                self._heads: dict[int, bytes] = {}    # SLCAN line heads by id, DLC and id length
+                self._rx_msg = can.Message(is_extended_id=False)    # drain()'s one frame object
+                self._rx = bytearray(_CHUNK)
+                super().__init__(*args, **kwargs)
+                # pyserial's socket:// keeps its socket as ``_socket``: drain() and
+                # flush_deferred() use it directly (one recv / one send system call per
+                # cycle instead of select + recv and a copy in pyserial); other ports
+                # (a USB adapter's tty, loop://) go through pyserial's read and write.
+                sock = getattr(self.serialPortOrig, "_socket", None)
+                self._sock = sock if isinstance(sock, socket.socket) else None
 
             def _put(self, data: bytes) -> None:
                 out = self._out
-                if out is None:
-                    out = self._out = bytearray(_CHUNK)
                 n = self._out_n
                 m = n + len(data)
                 if m > len(out):                 # more than a cycle ever sent so far: grow once
@@ -145,17 +154,22 @@ def whole_line_slcan_class() -> type[can.BusABC]:
                 if not self.defer_writes or msg.is_remote_frame or msg.is_fd:
                     super().send(msg, timeout)
                     return
-                heads = self._heads
-                if heads is None:
-                    heads = self._heads = {}
                 dlc = msg.dlc
                 key = msg.arbitration_id << 5 | dlc << 1 | msg.is_extended_id
-                head = heads.get(key)
+                head = self._heads.get(key)
                 if head is None:
-                    head = heads[key] = frame_head(msg.arbitration_id, dlc, msg.is_extended_id)
-                self._put(head)
-                self._put(binascii.b2a_hex(msg.data[:dlc]).upper())
-                self._put(b"\r")
+                    head = self._heads[key] = frame_head(msg.arbitration_id, dlc, msg.is_extended_id)
+                out = self._out
+                n = self._out_n
+                h = n + len(head)
+                m = h + 2 * dlc + 1
+                if m > len(out):                 # more than a cycle ever sent so far: grow once
+                    out.extend(bytes(max(m, 2 * len(out)) - len(out)))
+                out[n:h] = head                  # same-length slice assignments: in place
+                data = msg.data
+                out[h:m - 1] = b2a_hex(data if len(data) == dlc else data[:dlc]).upper()
+                out[m - 1] = 13                  # CR
+                self._out_n = m
 
             def drain(self, table: dict, now: float, cap: int) -> tuple[int, int]:
                 """Hand every frame received since the last call (at most ``cap``) to its
@@ -164,27 +178,38 @@ def whole_line_slcan_class() -> type[can.BusABC]:
                 a handler reads it and keeps nothing of it but values (its ``data`` is a
                 new ``bytes`` per frame, so a copy of that is safe to keep)."""
                 msg = self._rx_msg
-                if msg is None:
-                    msg = self._rx_msg = can.Message(is_extended_id=False)
                 buf = self._buffer
                 if self._queue.qsize():          # lines an earlier recv() queued (rare): first, in order
                     queued = []
                     while self._queue.qsize():
                         queued.append(self._queue.get_nowait())
                     buf[:0] = "".join(queued).encode()
-                port = self.serialPortOrig
-                port.timeout = 0
-                while True:
-                    chunk = port.read(_CHUNK)
-                    if not chunk:
-                        break
-                    buf += chunk
-                    if len(chunk) < _CHUNK:
-                        break
+                sock = self._sock
+                if sock is not None:
+                    rx = self._rx
+                    while True:
+                        try:
+                            k = sock.recv_into(rx, _CHUNK, socket.MSG_DONTWAIT)
+                        except BlockingIOError:
+                            break
+                        if not k:
+                            raise ConnectionError("SLCAN adapter socket disconnected")
+                        buf += memoryview(rx)[:k]
+                        if k < _CHUNK:
+                            break
+                else:
+                    port = self.serialPortOrig
+                    port.timeout = 0
+                    while True:
+                        chunk = port.read(_CHUNK)
+                        if not chunk:
+                            break
+                        buf += chunk
+                        if len(chunk) < _CHUNK:
+                            break
                 n = unknown = 0
                 start = 0
                 find = buf.find
-                unhex = binascii.unhexlify
                 while n < cap:
                     end = find(13, start)        # CR
                     if end < 0:
@@ -208,7 +233,7 @@ def whole_line_slcan_class() -> type[can.BusABC]:
                     msg.is_extended_id = ext
                     msg.is_remote_frame = remote
                     msg.dlc = dlc
-                    msg.data = b"" if remote else unhex(buf[lo + 1:lo + 1 + 2 * dlc])
+                    msg.data = b"" if remote else unhexlify(buf[lo + 1:lo + 1 + 2 * dlc])
                     start = end + 1
                     n += 1
                     handler = table.get(cid)
@@ -224,9 +249,18 @@ def whole_line_slcan_class() -> type[can.BusABC]:
                 """Write the frames of this cycle in one write (one syscall, one USB
                 transfer on an adapter) instead of one per frame."""
                 n = self._out_n
-                if n:
-                    self._out_n = 0
-                    self.serialPortOrig.write(memoryview(self._out)[:n])
+                if not n:
+                    return
+                self._out_n = 0
+                lines = memoryview(self._out)[:n]
+                sent = 0
+                if self._sock is not None:
+                    try:
+                        sent = self._sock.send(lines)
+                    except BlockingIOError:     # the socket's buffer is full: pyserial waits for it
+                        sent = 0
+                if sent < n:
+                    self.serialPortOrig.write(lines[sent:])
 
             def _recv_internal(self, timeout: float | None):
                 msg, filtered = super()._recv_internal(timeout)

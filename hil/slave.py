@@ -176,27 +176,38 @@ class GatewaySlave(Slave):
             for k, i in pairs:
                 cmd[i] = float(in_buf[k])
 
+        vals = [0.0] * len(outputs)      # one row, set item by item, into out_buf in one assignment
+        snap0 = truth() if truths and truth is not None else None
+        # a snapshot with positions (the rig process' shared array): read by position
+        positions = getattr(snap0, "positions", None)
+        truth_at = [(k, positions[key]) for k, key in truths] if positions is not None else None
+
         def pull() -> None:
             for k, st, start in thetas:
                 q = st.q
-                out_buf[k] = q if isfinite(q) else start
+                vals[k] = q if isfinite(q) else start
             for k, values, port, start in signals:
-                out_buf[k] = values.get(port, start)
+                vals[k] = values.get(port, start)
             for k, start in consts:
-                out_buf[k] = start
+                vals[k] = start
             for k, lst, i in items:
-                out_buf[k] = lst[i]
+                vals[k] = lst[i]
             for k, i in ages:
                 a = age[i]
-                out_buf[k] = a if isfinite(a) else -1.0
+                vals[k] = a if isfinite(a) else -1.0
             for (k,) in modes:
-                out_buf[k] = gw.mode
-            if truths:
-                snap = truth()          # once per cycle: one consistent read of the plant's outputs
+                vals[k] = gw.mode
+            if truth_at is not None:
+                t = truth().row         # once per cycle: one consistent read of the plant's outputs
+                for k, j in truth_at:
+                    vals[k] = t[j]
+            elif truths:
+                snap = truth()
                 for k, key in truths:
-                    out_buf[k] = snap[key]
+                    vals[k] = snap[key]
             for k, src in calls:
-                out_buf[k] = src()
+                vals[k] = src()
+            out_buf[:] = vals
 
         return push, pull
 

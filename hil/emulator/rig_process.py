@@ -92,14 +92,21 @@ class SharedTruth(Mapping[str, float]):
 
 
 class _Snapshot(Mapping[str, float]):
-    """The values of a :class:`SharedTruth` as of its last refresh."""
+    """The values of a :class:`SharedTruth` as of its last refresh; ``values`` (a
+    ``row`` (the values as a
+    tuple) and ``positions`` (key -> position in it) let a reader that knows its keys
+    in advance read by position."""
 
     def __init__(self, owner: SharedTruth):
         self._owner = owner
+        self.positions = {k: i - 1 for k, i in owner._index.items()}
+
+    @property
+    def row(self) -> tuple:
+        return self._owner._values
 
     def __getitem__(self, key: str) -> float:
-        o = self._owner
-        return o._values[o._index[key] - 1]
+        return self._owner._values[self.positions[key]]
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._owner._keys)
