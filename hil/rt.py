@@ -280,3 +280,30 @@ def restore_rt(settings: RtSettings) -> None:
             ctypes.CDLL("libc.so.6", use_errno=True).munlockall()
         except OSError:
             pass
+
+
+def effective_rt() -> dict[str, Any]:
+    """What the kernel reports for the calling thread now (not what was asked for):
+    scheduling policy and priority, the CPUs it may run on, and the locked memory
+    (``VmLck`` of /proc/self/status, kB; 0 when mlockall did not take effect)."""
+    out: dict[str, Any] = {}
+    try:
+        policy = os.sched_getscheduler(0)
+        names = {getattr(os, n): n for n in ("SCHED_OTHER", "SCHED_FIFO", "SCHED_RR", "SCHED_BATCH", "SCHED_IDLE")
+                 if hasattr(os, n)}
+        out["policy"] = names.get(policy, str(policy))
+        out["priority"] = os.sched_getparam(0).sched_priority
+    except (OSError, AttributeError):
+        out["policy"] = "unknown"
+    try:
+        out["cpus"] = sorted(os.sched_getaffinity(0))
+    except (OSError, AttributeError):
+        out["cpus"] = None
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmLck:"):
+                    out["locked_kb"] = int(line.split()[1])
+    except OSError:
+        pass
+    return out

@@ -73,7 +73,7 @@ def run_hil(scenario: Any, cfg: GatewayConfig, *, out_dir: Path, emulate: bool =
 
     from .gateway import Gateway
     from .loop import CycleRunner
-    from .rt import LoopMetrics, Pacer, apply_rt_settings, restore_rt  # noqa: F401
+    from .rt import LoopMetrics, Pacer, apply_rt_settings, effective_rt, restore_rt  # noqa: F401
     from .slave import GatewaySlave
 
     if abs(scenario.step_size - cfg.period_s) > 1e-12:
@@ -155,6 +155,7 @@ def run_hil(scenario: Any, cfg: GatewayConfig, *, out_dir: Path, emulate: bool =
         started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
         wall0 = time.perf_counter()
         settings = None
+        effective = None
         if harness is not None and not lockstep:
             harness.rig.start()
         n = master.n_ticks
@@ -171,6 +172,7 @@ def run_hil(scenario: Any, cfg: GatewayConfig, *, out_dir: Path, emulate: bool =
                 # Before arming: the GC pass and the scheduler change take tens of ms, a gap
                 # without setpoints between the armed drives and the run trips their watchdogs.
                 settings = apply_rt_settings(rt.sched_fifo_priority, tuple(rt.cpu_affinity), rt.gc)
+                effective = effective_rt()      # what took effect (run.json "realtime"."effective")
                 gateway.activate()
                 pacer.start()
                 for _ in range(round(rt.startup_timeout_s / h) + 1):
@@ -272,7 +274,7 @@ def run_hil(scenario: Any, cfg: GatewayConfig, *, out_dir: Path, emulate: bool =
                             "affinity": getattr(settings, "affinity", None),
                             "gc": getattr(settings, "gc", None), "mlockall": getattr(settings, "mlockall", None),
                             "clock": "manual (lockstep)" if lockstep else "CLOCK_MONOTONIC (perf_counter)",
-                            "spin_us": rt.spin_us},
+                            "spin_us": rt.spin_us, "effective": effective},
                "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
                            "python": platform.python_version(), "loadavg": os.getloadavg()}})
     columns = rec.columns_dict() if rec.rows else {"time": []}

@@ -5,13 +5,16 @@ health, the native K/D/S FMUs through the project's FMI binding, safety chain, T
 against the emulated rig in its own process (four ODrives, the strain board and
 the scenario's PyBullet plant behind the SLCAN adapter on 127.0.0.1), with every
 feedback message at the loop rate (builtin:hil/odrive_virtual, _500hz, _1khz).
-Per run: compute time per cycle (wake to end of TX) p50/p99/max, wake lateness
-p99, deadline misses ("overruns"), with the [realtime] settings off and on
-(SCHED_FIFO 50 + mlockall + the loop pinned to CPU 1), on the machine as it is
-and beside two CPU-bound processes (``--load 2``).
+Per run, one row of one table: compute time per cycle (wake to end of TX)
+p50/p99/max, wake lateness p99, deadline misses ("overruns"), with the [realtime]
+settings off, on (SCHED_FIFO 50 + mlockall + the loop pinned to CPU 1) or one of
+them (``--rt fifo``, ``--rt affinity``), and what the kernel reports took effect
+(hil.rt.effective_rt: policy, CPUs, locked memory), on the machine as it is and
+beside two CPU-bound processes (``--load 2``).
 
     .venv/bin/python bench/hil/bench_hil.py --rate 100 500 1000 --cycles 60000
     .venv/bin/python bench/hil/bench_hil.py --rate 100 --seconds 30 --rt off on --load 0 2 --json out.json
+    .venv/bin/python bench/hil/bench_hil.py --rate 1000 --cycles 10000 --rt off fifo affinity on --load 0
 
 The gateway's own monitors are widened for the measurement (lag and overrun-streak
 faults, feedback and heartbeat timeouts): a fault would end the run and the
@@ -40,20 +43,29 @@ WIDE = {"lag_fault_s = 0.02": "lag_fault_s = 10.0", "max_consecutive_overruns = 
         "timeout_s = 0.05": "timeout_s = 0.5"}
 
 
-def gateway_file(rate: int, rt: bool, d: Path) -> Path:
+RT_MODES = {"off": "", "fifo": "sched_fifo_priority = 50\n", "affinity": "sched_fifo_priority = 0\ncpu_affinity = [1]\n",
+            "on": "sched_fifo_priority = 50\ncpu_affinity = [1]\n"}
+"""``--rt``: nothing; SCHED_FIFO 50 (with mlockall, which hil/rt.py applies with it); the
+loop pinned to CPU 1 only; both."""
+
+
+def gateway_file(rate: int, rt: str | bool, d: Path) -> Path:
+    """The example for ``rate`` with the monitors widened and the ``[realtime]`` settings
+    of ``rt`` (a key of RT_MODES; True/False: "on"/"off")."""
+    rt = {True: "on", False: "off"}.get(rt, rt)
     text = (ROOT / "hil" / "examples" / f"{EXAMPLE[rate]}.toml").read_text()
     for old, new in WIDE.items():
         if old not in text:
             raise SystemExit(f"{old!r} not in the {EXAMPLE[rate]} example")
         text = text.replace(old, new)
-    if rt:
-        text = text.replace("sched_fifo_priority = 0 ", "sched_fifo_priority = 50\ncpu_affinity = [1]\n")
-    p = d / f"gw-{rate}-{'rt' if rt else 'plain'}.toml"
+    if RT_MODES[rt]:
+        text = text.replace("sched_fifo_priority = 0 ", RT_MODES[rt])
+    p = d / f"gw-{rate}-{rt}.toml"
     p.write_text(text)
     return p
 
 
-def run(rate: int, cycles: int, rt: bool, load: int) -> dict:
+def run(rate: int, cycles: int, rt: str, load: int) -> dict:
     from cfmmr.hil.config import load_gateway_config
     from cfmmr.hil.run import run_hil
     from cfmmr.orchestrator.scenario import load_scenario
@@ -82,15 +94,23 @@ def run(rate: int, cycles: int, rt: bool, load: int) -> dict:
             "loadavg_before": load0, "loadavg_after": os.getloadavg()}
 
 
+HEADER = ("| rate | rt | load | cycles | compute p50 / p99 / max [us] | lateness p99 [us] | overruns (compute) "
+          "| max lag [ms] | in effect | loadavg before -> after | status |")
+
+
 def fmt(r: dict) -> str:
+    """One row of the table (markdown, as bench/RESULTS.md records it)."""
     c, w = r["compute_s"], r["wake_lateness_s"]
-    us = lambda x: f"{x * 1e6:7.0f}"  # noqa: E731
-    rt = "on " if r["rt"] else "off"
-    why = f" ({r['message'][:120]})" if r["message"] else ""
-    return (f"{r['rate_hz']:5d} Hz rt {rt} load+{r['load_processes']}  {r['cycles']:6d} cycles  compute p50/p99/max [us]"
-            f"{us(c['p50'])}{us(c['p99'])}{us(c['max'])}  lateness p99 [us]{us(w['p99'])}  overruns {r['overruns']}"
-            f" (compute {r['compute_overruns']})  max lag {r['max_lag_s'] * 1e3:.1f} ms  {r['status']}{why}"
-            f"  loadavg {r['loadavg_before'][0]:.2f}->{r['loadavg_after'][0]:.2f}  [{r['realtime']['sched_fifo']}]")
+    eff = r["realtime"].get("effective") or {}
+    cpus = eff.get("cpus")
+    in_effect = (f"{eff.get('policy', '?')} {eff.get('priority', '')}".strip()
+                 + (f", cpus {','.join(map(str, cpus))}" if cpus is not None else "")
+                 + (f", {eff['locked_kb'] / 1024:.0f} MiB locked" if eff.get("locked_kb") else ", nothing locked"))
+    why = f": {r['message'][:100]}" if r["message"] else ""
+    return (f"| {r['rate_hz']} Hz | {r['rt']} | +{r['load_processes']} | {r['cycles']} "
+            f"| {c['p50'] * 1e6:.0f} / {c['p99'] * 1e6:.0f} / {c['max'] * 1e6:.0f} | {w['p99'] * 1e6:.0f} "
+            f"| {r['overruns']} ({r['compute_overruns']}) | {r['max_lag_s'] * 1e3:.1f} | {in_effect} "
+            f"| {r['loadavg_before'][0]:.2f} -> {r['loadavg_after'][0]:.2f} | {r['status']}{why} |")
 
 
 def main() -> int:
@@ -98,17 +118,21 @@ def main() -> int:
     ap.add_argument("--rate", type=int, nargs="+", default=[100, 500, 1000], choices=sorted(EXAMPLE))
     ap.add_argument("--cycles", type=int, default=60000, help="cycles per run (default 6 x 10^4)")
     ap.add_argument("--seconds", type=float, default=None, help="seconds per run instead of --cycles")
-    ap.add_argument("--rt", nargs="+", choices=["off", "on"], default=["off", "on"])
+    ap.add_argument("--rt", nargs="+", choices=sorted(RT_MODES), default=["off", "on"],
+                    help="[realtime] settings: off, fifo (SCHED_FIFO 50 + mlockall), affinity (CPU 1), on (both)")
     ap.add_argument("--load", type=int, nargs="+", default=[0, 2], help="CPU-bound processes beside the run")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
-    print(f"machine: {os.cpu_count()} CPUs, Python {sys.version.split()[0]}, loadavg {os.getloadavg()}", flush=True)
+    print(f"machine: {os.cpu_count()} CPUs, Python {sys.version.split()[0]}, loadavg {os.getloadavg()}; "
+          f"command: {' '.join(sys.argv)}", flush=True)
+    print(HEADER, flush=True)
+    print("|" + "---|" * (HEADER.count("|") - 1), flush=True)
     results = []
     for load in args.load:
         for rate in args.rate:
             for rt in args.rt:
                 cycles = round(args.seconds * rate) if args.seconds else args.cycles
-                r = run(rate, cycles, rt == "on", load)
+                r = run(rate, cycles, rt, load)
                 results.append(r)
                 print(fmt(r), flush=True)
                 if args.json:

@@ -137,7 +137,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rate", type=int, default=100, choices=[100, 500, 1000])
     ap.add_argument("--cycles", type=int, default=3000)
-    ap.add_argument("--rt", choices=["off", "on"], default="off")
+    ap.add_argument("--rt", choices=["off", "fifo", "affinity", "on"], default="off")
     ap.add_argument("--cprofile", type=int, default=0, help="print cProfile's top N functions instead of spans")
     args = ap.parse_args()
     from cfmmr.hil.config import load_gateway_config
@@ -153,7 +153,7 @@ def main() -> int:
     def on_cycle(gw, k):
         spans.on = gw.mode == Mode.ACTIVE     # the run, not the start-up
     with tempfile.TemporaryDirectory() as d:
-        cfg = load_gateway_config(gateway_file(args.rate, args.rt == "on", Path(d)))
+        cfg = load_gateway_config(gateway_file(args.rate, args.rt, Path(d)))
         scenario = load_scenario("builtin:default", overrides=[f"step_size={h!r}"], stop_time=args.cycles * h,
                                  build=True)
         if args.cprofile:
