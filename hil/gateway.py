@@ -91,6 +91,9 @@ class Gateway:
         n = len(cfg.axes)
         self.conditioners = [Conditioner(a.torque_limit_nm / a.gear_ratio, a.torque_slew_nm_per_s / a.gear_ratio, self.h)
                              for a in cfg.axes]
+        # per axis, bound once for _write_active: (index, profile, conditioner, direction, gear ratio)
+        self._chain = [(i, p, c, p.axis.direction, p.axis.gear_ratio)
+                       for i, (p, c) in enumerate(zip(self.profiles, self.conditioners))]
         self.tau_cmd = [0.0] * n          # wheel side, from the FMUs
         self.tau_applied = [0.0] * n      # wheel side, after the chain
         self.saturated = [False] * n
@@ -470,13 +473,22 @@ class Gateway:
         else:
             scale = 1.0
         thr = self.cfg.safety.frozen_min_torque_nm
-        for i, p in enumerate(self.profiles):
-            a = p.axis
-            c = self.conditioners[i]
+        cmd, applied, saturated, high = self.tau_cmd, self.tau_applied, self.saturated, self._torque_high_since
+        inf = math.inf
+        # the chain of every axis inline (wheel_to_motor, condition, write, _record_applied
+        # with the same expressions): the per-cycle path without a call per step
+        for i, p, c, d, g in self._chain:
             c.scale = scale
-            tau_m = c.condition(a.wheel_to_motor(self.tau_cmd[i]), True)
+            tau_m = c.condition(d * cmd[i] / g, True)
             p.write(tau_m, now)
-            self._record_applied(i, a, c, tau_m, now, thr)
+            w = d * tau_m * g
+            applied[i] = w
+            saturated[i] = c.saturated
+            if abs(w) > thr:
+                if high[i] == inf:
+                    high[i] = now
+            else:
+                high[i] = inf
 
     def _record_applied(self, i, a, c, tau_m, now, thr) -> None:
         w = a.direction * tau_m * a.gear_ratio

@@ -104,7 +104,7 @@ class AxisState:
             self.jump = abs(q - self.q) > jump_rad + 2.0 * abs(qd) * dt
             if self.jump:
                 self.reset_events += 1
-        if raw != self.raw and not same_payload(raw, self.raw):     # tuple compare first: C speed
+        if raw != self.raw and not same_payload(raw, self.raw):     # equal tuples: unchanged, no NaN walk
             self.payload_change_time = now
         self.raw = raw
         self.q, self.qd = q, qd
