@@ -84,7 +84,6 @@ def timed(spans: Spans, name: str, fn):
 def instrument(spans: Spans) -> None:
     """Wrap the parts of a cycle (class attributes: every instance run_hil builds)."""
     from cfmmr.hil import gateway as gwmod
-    from cfmmr.hil import slave as slmod
     from cfmmr.hil import rt as rtmod
     from cfmmr.orchestrator import master as mmod
     from cfmmr.orchestrator import recorder as rmod
@@ -98,13 +97,14 @@ def instrument(spans: Spans) -> None:
 
     def build(self, cfg):
         orig_build(self, cfg)
-        for name, bus in self.buses.items():
+        for bus in self.buses.values():
             if hasattr(bus, "drain"):
                 bus.drain = timed(spans, "  poll: transport drain + decode", bus.drain)
             else:
                 bus.recv = timed(spans, "  poll: transport recv", bus.recv)
-        for i, p in enumerate(self.profiles):
+        for p in self.profiles:
             p.on_frame = timed(spans, "  poll: decode (profiles)", p.on_frame)
+        # the dispatch tables again, so that they call the wrapped decoders
         self.dispatch = {name: {} for name in self.buses}
         for i, p in enumerate(self.profiles):
             for cid in p.rx_ids():
@@ -130,7 +130,6 @@ def instrument(spans: Spans) -> None:
         spans.end_cycle()
         return heavy
     rtmod.Pacer.end_cycle = end_cycle
-    _ = slmod
 
 
 def main() -> int:
