@@ -99,3 +99,27 @@ def test_restore_rt_puts_the_thread_back():
     s = apply_rt_settings(10, (0,), "freeze_and_disable")
     restore_rt(s)
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, os.sched_getaffinity(0)) == before
+
+
+def test_effective_rt_reports_what_the_kernel_applied():
+    """effective_rt reads back the policy, the CPUs and the locked memory: as asked
+    when the settings were granted, unchanged when refused (EPERM without rtprio)."""
+    import os
+    from cfmmr.hil.rt import apply_rt_settings, effective_rt, restore_rt
+    before = effective_rt()
+    assert before["policy"] in ("SCHED_OTHER", "SCHED_BATCH", "SCHED_IDLE", "SCHED_FIFO", "SCHED_RR")
+    assert before["cpus"] == sorted(os.sched_getaffinity(0))
+    cpu = before["cpus"][-1]
+    s = apply_rt_settings(10, (cpu,), "default")
+    try:
+        now = effective_rt()
+        if s.sched_fifo == "SCHED_FIFO 10":
+            assert (now["policy"], now["priority"]) == ("SCHED_FIFO", 10)
+        else:
+            assert (now["policy"], now["priority"]) == (before["policy"], before["priority"])
+        assert now["cpus"] == ([cpu] if s.affinity.startswith("cpus") else before["cpus"])
+        if s.mlockall == "ok":
+            assert now["locked_kb"] > 0       # the interpreter's own pages at least
+    finally:
+        restore_rt(s)
+    assert effective_rt()["cpus"] == before["cpus"]
