@@ -60,14 +60,14 @@ def interface_class(interface: str) -> type[can.BusABC]:
 
 
 _WHOLE_LINE_SLCAN: type[can.BusABC] | None = None
+_CHUNK = 4096
+_IDLE_S = 0.0002        # poll interval of a blocking recv while nothing is pending
 
 
 def frame_head(arbitration_id: int, dlc: int, extended: bool) -> bytes:
     """The SLCAN line's head of a data frame: ``t`` + 3 hex digits (``T`` + 8 for a
     29-bit id) + the DLC digit, as python-can's ``slcanBus.send`` writes it."""
     return (b"T%08X%d" if extended else b"t%03X%d") % (arbitration_id, dlc)
-_CHUNK = 4096
-_IDLE_S = 0.0002        # poll interval of a blocking recv while nothing is pending
 
 
 def _split_lines(buffer: bytearray, queue: Any, ends: tuple[int, int]) -> None:

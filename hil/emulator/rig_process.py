@@ -92,10 +92,9 @@ class SharedTruth(Mapping[str, float]):
 
 
 class _Snapshot(Mapping[str, float]):
-    """The values of a :class:`SharedTruth` as of its last refresh; ``values`` (a
-    ``row`` (the values as a
-    tuple) and ``positions`` (key -> position in it) let a reader that knows its keys
-    in advance read by position."""
+    """The values of a :class:`SharedTruth` as of its last refresh; ``row`` (the
+    values as a tuple) and ``positions`` (key -> position in it) let a reader that
+    knows its keys in advance read by position (hil/slave.py)."""
 
     def __init__(self, owner: SharedTruth):
         self._owner = owner
