@@ -82,6 +82,15 @@ def test_slcan_recv_reads_in_waiting_bytes_and_the_adapter_reads_whole_lines():
         arrive(adapted)
         msg = adapted.recv(0.0)
         assert msg is not None and msg.arbitration_id == 0x2E and bytes(msg.data) == bytes(range(8))
+        # the loop's bulk receive uses pyserial's socket itself (``_socket``): still there
+        assert adapted._sock is not None and adapted._sock.fileno() == adapted.serialPortOrig.fileno()
+        side.send(can.Message(arbitration_id=0x2E, data=bytes(range(8)), is_extended_id=False))
+        got = []
+        deadline = time.monotonic() + 30
+        while not got and time.monotonic() < deadline:     # until the hub has forwarded it
+            adapted.drain({0x2E: lambda m, now: got.append((m.arbitration_id, bytes(m.data)))}, 0.0, 64)
+            time.sleep(0.002)
+        assert got[:1] == [(0x2E, bytes(range(8)))]
     finally:
         for b in (plain, adapted):
             if b is not None:
