@@ -91,6 +91,9 @@ class Gateway:
         n = len(cfg.axes)
         self.conditioners = [Conditioner(a.torque_limit_nm / a.gear_ratio, a.torque_slew_nm_per_s / a.gear_ratio, self.h)
                              for a in cfg.axes]
+        # per axis, bound once for _write_active: (index, profile, conditioner, direction, gear ratio)
+        self._chain = [(i, p, c, p.axis.direction, p.axis.gear_ratio)
+                       for i, (p, c) in enumerate(zip(self.profiles, self.conditioners))]
         self.tau_cmd = [0.0] * n          # wheel side, from the FMUs
         self.tau_applied = [0.0] * n      # wheel side, after the chain
         self.saturated = [False] * n
@@ -113,6 +116,8 @@ class Gateway:
         # from start-up on (the blocking set-up before, e.g. CiA 402 SDO, needs each
         # request on the wire at once), flushed at the end of every write().
         self._deferring = [(name, b) for name, b in self.buses.items() if hasattr(b, "flush_deferred")]
+        # Per bus, bound once: its dispatch table and the transport's bulk receive if it has one.
+        self._rx = [(name, b, self.dispatch[name], getattr(b, "drain", None)) for name, b in self.buses.items()]
 
     # ------------------------------------------------------------------ context manager
     def __enter__(self) -> "Gateway":
@@ -287,8 +292,20 @@ class Gateway:
         self._now = now
         cap = self.cfg.realtime.max_rx_per_cycle
         c = self.counters
-        for bname, bus in self.buses.items():
-            table = self.dispatch[bname]
+        for bname, bus, table, drain in self._rx:
+            if drain is not None:
+                # The transport's bulk receive (hil/can_compat.py: SLCAN): every pending
+                # frame straight to its handler, no can.Message built per frame.
+                try:
+                    n, unknown = drain(table, now, cap)
+                except (can.CanError, OSError) as exc:
+                    self._fault(FaultClass.C, None, f"recv() failed on bus {bname!r}: {exc}")
+                    continue
+                c["rx_unknown"] += unknown
+                if n >= cap:
+                    c["rx_cap_hit"] += 1
+                c["rx_frames"] += n
+                continue
             n = 0
             while n < cap:
                 try:
@@ -456,13 +473,22 @@ class Gateway:
         else:
             scale = 1.0
         thr = self.cfg.safety.frozen_min_torque_nm
-        for i, p in enumerate(self.profiles):
-            a = p.axis
-            c = self.conditioners[i]
+        cmd, applied, saturated, high = self.tau_cmd, self.tau_applied, self.saturated, self._torque_high_since
+        inf = math.inf
+        # the chain of every axis inline (wheel_to_motor, condition, write, _record_applied
+        # with the same expressions): the per-cycle path without a call per step
+        for i, p, c, d, g in self._chain:
             c.scale = scale
-            tau_m = c.condition(a.wheel_to_motor(self.tau_cmd[i]), True)
+            tau_m = c.condition(d * cmd[i] / g, True)
             p.write(tau_m, now)
-            self._record_applied(i, a, c, tau_m, now, thr)
+            w = d * tau_m * g
+            applied[i] = w
+            saturated[i] = c.saturated
+            if abs(w) > thr:
+                if high[i] == inf:
+                    high[i] = now
+            else:
+                high[i] = inf
 
     def _record_applied(self, i, a, c, tau_m, now, thr) -> None:
         w = a.direction * tau_m * a.gear_ratio
