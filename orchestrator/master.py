@@ -1,4 +1,4 @@
-"""Fixed-step co-simulation master over `Slave`s (any FMI 2.0 CS FMU).
+"""Fixed-step co-simulation master over `Slave`s (FMI 2.0 / 3.0 CS FMUs, the HIL gateway).
 
 Time
     The master counts integer base ticks; the time of tick k is
@@ -99,8 +99,9 @@ Failures
     recorder keeps everything before it.
 
 Per-tick overhead is kept small: every exchange is bound once to
-preallocated numpy buffers (`Slave.bind`: the C ``fmi2Get/SetReal`` bound in
-`orchestrator.fmi2c` for FMUs), the tick's operations are precomputed per residue of the decimation
+preallocated numpy buffers (`Slave.bind`: the C get/set functions bound in
+orchestrator/fmi2c.py and orchestrator/fmi3/binding.py for FMUs), every doStep
+is the slave's `step_function()`, the tick's operations are precomputed per residue of the decimation
 pattern, and the loop does no name lookups or allocations.
 """
 from __future__ import annotations
@@ -113,21 +114,21 @@ from typing import TYPE_CHECKING, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .fmi3 import master_hooks as _fmi3
+from .fmi3.arrays import expand as expand_arrays
 from .master_rules import ALGORITHMS, MAX_PATTERN, AlgebraicLoopError, MasterError, step_fraction, tick_count
-from .slave import FmuSlave, Slave, SlaveError, SlaveTerminated
+from .open_slave import open_slave
+from .slave import Slave, SlaveError, SlaveTerminated
 
 if TYPE_CHECKING:
     from .scenario import Scenario
 
 
-def _open_fmu(name: str, spec) -> FmuSlave:
-    """The FmuSlave of instance `name`; any problem reading the FMU (missing file, invalid
-    modelDescription, undefined unit, bad parameter) becomes a MasterError naming the
-    instance and the file."""
+def _open_fmu(name: str, spec) -> Slave:
+    """The slave of instance `name` (`open_slave`: by fmiVersion); any problem reading the
+    FMU (missing file, invalid modelDescription, undefined unit, bad parameter) becomes a
+    MasterError naming the instance and the file."""
     try:
-        # FMI 3.0 hook: FmuSlave or Fmi3Slave by fmiVersion (orchestrator/fmi3)
-        return _fmi3.make_slave(name, spec)
+        return open_slave(name, spec)
     except (ValueError, FileNotFoundError) as e:
         msg = str(e)
         if msg.startswith(f"instance {name}"):
@@ -159,7 +160,7 @@ class Master:
     """Fixed-step master; see the module docstring for the semantics.
 
     ``slaves`` replaces instances by name (e.g. the HIL gateway for "plant");
-    the others are `FmuSlave`s of the scenario's FMUs. ``record`` lists extra
+    the others are the scenario's FMUs (`open_slave`). ``record`` lists extra
     "inst.var" (any causality) to publish for recording; connected outputs are
     always published.
     """
@@ -205,8 +206,8 @@ class Master:
             if isinstance(dec, bool) or not isinstance(dec, int) or dec < 1:
                 raise MasterError(f"instance {name}: decimation must be an integer >= 1, got {dec!r}")
             self.slaves[name] = given[name] if name in given else _open_fmu(name, spec)
-        # FMI 3.0 hook: array connections/outputs -> element ones (orchestrator/fmi3)
-        self.scenario = _fmi3.expand_arrays(scenario, self.slaves)
+        # FMI 3.0 array connections/outputs -> element ones (orchestrator/fmi3/arrays.py)
+        self.scenario = expand_arrays(scenario, self.slaves)
         self._check_connections()
         self.order = self._compute_order()
         self._layout(list(record))
@@ -429,41 +430,38 @@ class Master:
 
     # -- the tick ---------------------------------------------------------------------------
     def _step_op(self, it: _Inst, ticks: int) -> Callable[[int], None]:
-        """Step `it` over `ticks` base ticks from tick j: doStep(t_j, t_{j+ticks} - t_j)."""
+        """Step `it` over `ticks` base ticks from tick j: doStep(t_j, t_{j+ticks} - t_j).
+
+        Any slave's failure other than a `SlaveError` (the gateway's, a test double's)
+        becomes one naming the instance and the call; a try costs nothing unless it
+        raises (Python >= 3.11), so every slave takes this one path."""
         bus, src, buf, push = self._store, it.in_src, it.in_buf, it.push
-        step = it.slave.step_function() if isinstance(it.slave, FmuSlave) else it.slave.do_step
+        step = it.slave.step_function()
         take, pc = np.take, _time.perf_counter
         has_in = len(it.inputs) > 0
-        generic = not isinstance(it.slave, FmuSlave)
         A, B, C = self._A, self._B, self._C
+        h_nominal = ticks * self.step_size
 
         def op(j: int) -> None:
             t0 = pc()
-            if has_in:
-                take(bus, src, out=buf)
-                push()
-            t = (A + j * B) / C
-            # the step ends exactly on the next communication point: t + h == t_{j+ticks}
             try:
+                if has_in:
+                    take(bus, src, out=buf)
+                    push()
+                t = (A + j * B) / C
+                # the step ends exactly on the next communication point: t + h == t_{j+ticks}
                 step(t, (A + (j + ticks) * B) / C - t)
-            except SlaveTerminated as e:   # zero cost unless raised (Python >= 3.11)
+            except SlaveTerminated as e:
                 self._on_terminated(it, e, j, ticks)
-            it.seconds += pc() - t0
-            it.steps += 1
-
-        if not generic:
-            return op
-
-        def guarded(j: int) -> None:
-            try:
-                op(j)
             except SlaveError:
                 raise
             except Exception as e:
                 t = (A + j * B) / C
-                raise SlaveError(it.name, t, f"do_step(t={t:.9g}, h={ticks * self.step_size:.9g}): "
+                raise SlaveError(it.name, t, f"do_step(t={t:.9g}, h={h_nominal:.9g}): "
                                  f"{type(e).__name__}: {e}") from e
-        return guarded
+            it.seconds += pc() - t0
+            it.steps += 1
+        return op
 
     def _on_terminated(self, it: _Inst, e: SlaveTerminated, j: int, ticks: int) -> None:
         """`it` ended the simulation during its step from tick j over `ticks` ticks."""
@@ -509,28 +507,21 @@ class Master:
         return None
 
     def _pull_op(self, it: _Inst) -> Callable[[int], None]:
-        """Publish `it`'s outputs at the end of tick j (time t_{j+1})."""
+        """Publish `it`'s outputs at the end of tick j (time t_{j+1}); errors as in `_step_op`."""
         pull, extra, pc = it.pull, it.pull_extra, _time.perf_counter
-        generic = not isinstance(it.slave, FmuSlave)
 
         def op(j: int) -> None:
             t0 = pc()
-            pull()
-            if extra is not None:
-                extra()
-            it.seconds += pc() - t0
-
-        if not generic:
-            return op
-
-        def guarded(j: int) -> None:
             try:
-                op(j)
+                pull()
+                if extra is not None:
+                    extra()
             except SlaveError:
                 raise
             except Exception as e:
                 raise SlaveError(it.name, self.time_of(j + 1), f"get outputs: {type(e).__name__}: {e}") from e
-        return guarded
+            it.seconds += pc() - t0
+        return op
 
     def _ops_for(self, j: int, end: int | None) -> list[Callable[[int], None]]:
         """Operations of tick j, in execution order, each called with j."""

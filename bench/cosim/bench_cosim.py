@@ -36,7 +36,7 @@ import numpy as np
 def plant_alone(scenario, torques: np.ndarray, outputs: list[str], check: dict[str, np.ndarray]) -> float:
     """Step the plant FMU alone with the recorded torques; return the stepping wall time."""
     from cfmmr.orchestrator.master import step_fraction, tick_count
-    from cfmmr.orchestrator.slave import FmuSlave
+    from cfmmr.orchestrator.fmi2_slave import FmuSlave
 
     spec = scenario.instances["plant"]
     plant = FmuSlave("plant", spec.fmu, spec.parameters)

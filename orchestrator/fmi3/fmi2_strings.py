@@ -1,8 +1,8 @@
 """FMI 2.0 String inputs and outputs on the master's bus, so that a String
 connects across versions (FMI 3.0 String <-> FMI 2.0 String) and is recorded.
 
-`orchestrator.slave.FmuSlave.bind` moves numbers only; `FmuSlaveStrings`
-(chosen by `master_hooks.make_slave` for FMI 2.0 FMUs that have String inputs
+`orchestrator.fmi2_slave.FmuSlave.bind` moves numbers only; `FmuSlaveStrings`
+(chosen by `orchestrator.open_slave.open_slave` for FMI 2.0 FMUs that have String inputs
 or outputs) binds the numeric variables through it unchanged and moves the
 String ones as interned tokens (`orchestrator.fmi3.opaque`) with
 fmi2SetString / fmi2GetString.
@@ -13,7 +13,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..slave import FmuSlave
+from ..fmi2_slave import FmuSlave
 from .opaque import VALUES
 
 

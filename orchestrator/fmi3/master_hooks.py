@@ -10,34 +10,16 @@ from .arrays import expand as expand_arrays
 from .description import is_fmi3
 
 if TYPE_CHECKING:
-    from ..scenario import InstanceSpec, Scenario
-    from ..slave import Slave
+    from ..scenario import Scenario
 
-__all__ = ["decode_recorded", "text_decoder", "expand_arrays", "make_slave", "refuse_on_libcosim"]
+__all__ = ["decode_recorded", "text_decoder", "expand_arrays", "refuse_on_libcosim"]
 
 
 def _model_description(fmu: Path) -> Any | None:
     try:
         return load_model_description(Path(fmu))
-    except Exception:   # unreadable: let FmuSlave report it as before
+    except Exception:   # unreadable: the slave that opens it reports it
         return None
-
-
-def make_slave(name: str, spec: "InstanceSpec") -> "Slave":
-    """An `Fmi3Slave` for an FMI 3.0 FMU, else the FMI 2.0 `FmuSlave` (dispatch on fmiVersion)."""
-    from ..slave import FmuSlave
-
-    path = Path(spec.fmu)
-    md = _model_description(path) if path.is_file() else None
-    if md is not None and is_fmi3(md):
-        from .slave import Fmi3Slave
-
-        return Fmi3Slave(name, path, spec.parameters, model_description=md)
-    if md is not None and any(v.type == "String" and v.causality in ("input", "output") for v in md.modelVariables):
-        from .fmi2_strings import FmuSlaveStrings
-
-        return FmuSlaveStrings(name, spec.fmu, spec.parameters)
-    return FmuSlave(name, spec.fmu, spec.parameters)
 
 
 def refuse_on_libcosim(scenario: "Scenario") -> None:

@@ -1,7 +1,9 @@
 """`Fmi3Slave`: any FMI 3.0 Co-Simulation FMU behind the master's `Slave` interface.
 
-Over fmpy's ``FMU3Slave`` for the life cycle and the project's own binding
-(orchestrator/fmi3/binding.py) for doStep and the numeric get/set. The calling
+A thin layer over `FmuSlaveBase` (orchestrator/fmu_slave.py: file checks,
+extraction, errors, log, terminate/free, reset): fmpy's ``FMU3Slave`` for the
+life cycle and the project's own binding (orchestrator/fmi3/binding.py) for
+doStep and the numeric get/set. The calling
 sequence is FMI 3.0's (sec. 4.2):
 instantiate (parameters set in the Instantiated state) -> enter initialization
 (start and stop time; FMI 3.0 has no setupExperiment, so `setup` only stores
@@ -41,7 +43,6 @@ FMU state: `get_state`, `set_state`, `free_state`, `serialize_state`,
 """
 from __future__ import annotations
 
-import collections
 import ctypes
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,7 +50,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from ..slave import FmuSlave, Slave, SlaveError, SlaveTerminated, Value, VariableInfo, _Extracted
+from ..fmu_slave import FmuSlaveBase
+from ..slave import SlaveError, SlaveTerminated, VariableInfo
 from . import binding
 from .description import count, element_names, feedthrough, flat_index, shape_of, split_element
 from .opaque import VALUES
@@ -88,29 +90,49 @@ def _contiguous(pos: np.ndarray, bus: np.ndarray, nval: int) -> bool:
         bool(np.array_equal(bus, np.arange(bus[0], bus[0] + n)))
 
 
-class Fmi3Slave(Slave):
+class Fmi3Slave(FmuSlaveBase):
     """An FMI 3.0 Co-Simulation FMU (see the module docstring)."""
+
+    FMI_VERSION = "3"
+    STATUS_NAMES = _FMI3_STATUS
+    CALL_PREFIX = "fmi3"
 
     def __init__(self, name: str, fmu: Path | str, parameters: Mapping[str, Any] | None = None,
                  model_description: Any = None):
+        super().__init__(name, fmu, parameters, model_description)
+        md = self.model_description
+        self.can_get_set_state = bool(getattr(md.coSimulation, "canGetAndSetFMUstate", False))
+        self.can_serialize_state = bool(getattr(md.coSimulation, "canSerializeFMUstate", False))
+        self.early_return_allowed = bool(getattr(md.coSimulation, "mightReturnEarlyFromDoStep", False))
+        self._start = 0.0
+        self._stop: float | None = None
+
+    def _read_model_description(self) -> Any:
         from fmpy import read_model_description
 
+        return read_model_description(str(self.fmu), validate=False)
+
+    def _check_version(self, md: Any) -> None:
         from .description import interface_problems
 
-        self.name = name
-        self.fmu = Path(fmu)
-        if not self.fmu.exists():
-            raise FileNotFoundError(f"instance {name}: FMU file {self.fmu} does not exist")
-        md = model_description or read_model_description(str(self.fmu), validate=False)
         if not str(md.fmiVersion).startswith("3."):
-            raise ValueError(f"instance {name}: {self.fmu} is FMI {md.fmiVersion}, not FMI 3.0")
+            raise ValueError(f"instance {self.name}: {self.fmu} is FMI {md.fmiVersion}, not FMI 3.0")
         refused = interface_problems(md, str(self.fmu))
         if refused:
-            raise ValueError(f"instance {name}: " + "; ".join(m for m, _ in refused))
-        self.model_description = md
+            raise ValueError(f"instance {self.name}: " + "; ".join(m for m, _ in refused))
+
+    @staticmethod
+    def _binary_folder() -> str:
+        from fmpy import platform_tuple
+
+        return platform_tuple
+
+    def _describe_variables(self, md: Any) -> None:
         self.arrays: dict[str, _Array] = {}
         self.variables: dict[str, VariableInfo] = {}
         self._element: dict[str, tuple[_Array, int]] = {}
+        #: every numeric array's start values (the FMU's after a reset), for `_reset_values`
+        self._starts: dict[str, Any] = {}
         for v in md.modelVariables:
             t = TYPES[v.type]
             shape = shape_of(v)
@@ -124,6 +146,7 @@ class Fmi3Slave(Slave):
                 cur = list(start) if start is not None else [b"" if t.kind == "binary" else ""] * n
             arr = _Array(v.name, v.valueReference, t, shape, cur)
             self.arrays[v.name] = arr
+            self._starts[v.name] = cur.copy()
             names = element_names(v.name, shape) if shape else [v.name]
             for k, en in enumerate(names):
                 self._element[en] = (arr, k)
@@ -132,22 +155,11 @@ class Fmi3Slave(Slave):
         ft = feedthrough(md)
         self.feedthrough = {o: {d for d in deps if d in self.variables} for o, deps in ft.items()
                             if o in self.variables}
-        self.parameters = dict(parameters or {})
-        for pname, value in self.parameters.items():
-            target = self._target(pname)
-            bad = check_value(target, value)
-            if bad:
-                raise ValueError(f"instance {name}: {pname}: {bad[0]}")
-        self.can_get_set_state = bool(getattr(md.coSimulation, "canGetAndSetFMUstate", False))
-        self.can_serialize_state = bool(getattr(md.coSimulation, "canSerializeFMUstate", False))
-        self.early_return_allowed = bool(getattr(md.coSimulation, "mightReturnEarlyFromDoStep", False))
-        #: the master's list of stop requests (name, time); set by orchestrator.fmi3.master_hooks
-        self._fmu = None
-        self._fatal = False
-        self._log: collections.deque[str] = collections.deque(maxlen=8)
-        self.time: float | None = None
-        self._start = 0.0
-        self._stop: float | None = None
+
+    def _check_parameter(self, name: str, value: Any) -> None:
+        bad = check_value(self._target(name), value)
+        if bad:
+            raise ValueError(f"{name}: {bad[0]}")
 
     def _target(self, name: str) -> Any:
         """The modelDescription variable (or array element view) `name`, for checks."""
@@ -155,29 +167,23 @@ class Fmi3Slave(Slave):
 
         var = lookup(self.model_description, name)
         if var is None:
-            raise ValueError(f"instance {self.name}: {self.fmu.name} has no variable {name!r}")
+            raise ValueError(f"{self.fmu.name} has no variable {name!r}")
         return var
 
-    # -- errors: FmuSlave's _fail and _call, with the fmi3 status names -------------------
-    _STATUS_NAMES = _FMI3_STATUS
-    _fail = FmuSlave._fail
-    _call = FmuSlave._call
+    def _reset_values(self) -> None:
+        # after fmi3Reset the FMU holds its start values again: so does `current`, whose
+        # unconnected elements a whole-array fmi3Set writes back
+        for n, arr in self.arrays.items():
+            arr.current[:] = self._starts[n]
 
     # -- lifecycle --------------------------------------------------------------------
-    def instantiate(self) -> None:
+    def _new_instance(self, unzip: Path) -> None:
         from fmpy.fmi3 import FMU3Slave
 
         md = self.model_description
-        private = bool(getattr(md.coSimulation, "canBeInstantiatedOnlyOncePerProcess", False))
-        unzip = _Extracted.get(self.fmu, private=private)
-        log = self._log
 
         def log_message(env, status, category, message) -> None:
-            try:
-                text = message.decode("utf-8", "replace") if message else ""
-                log.append(f"[{_FMI3_STATUS.get(status, status)}] {text}")
-            except Exception:  # never let a logging problem cross the C boundary
-                pass
+            self._log_message(status, message)
 
         lib = binding.library_path(unzip, md.coSimulation.modelIdentifier)
         self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=str(unzip), libraryPath=str(lib),
@@ -193,8 +199,6 @@ class Fmi3Slave(Slave):
         self._last = ctypes.c_double()
         self._r_event, self._r_term = ctypes.byref(self._event), ctypes.byref(self._term)
         self._r_early, self._r_last = ctypes.byref(self._early), ctypes.byref(self._last)
-        if self.parameters:
-            self.set(self.parameters)
 
     def setup(self, start_time: float, stop_time: float | None = None) -> None:
         # FMI 3.0 passes start and stop time to fmi3EnterInitializationMode
@@ -207,19 +211,6 @@ class Fmi3Slave(Slave):
 
     def exit_initialization(self) -> None:
         self._call("fmi3ExitInitializationMode", self._fmu.exitInitializationMode)
-
-    def terminate(self) -> None:
-        if self._fmu is not None and not self._fatal:
-            self._call("fmi3Terminate", self._fmu.terminate)
-
-    def free(self) -> None:
-        if self._fmu is not None:
-            fmu, self._fmu = self._fmu, None
-            if not self._fatal:   # after fmi3Fatal no function of the instance may be called
-                try:
-                    fmu.freeInstance()
-                except Exception:
-                    pass
 
     # -- typed transfers --------------------------------------------------------------
     def _raw_call(self, direction: str, t: TypeInfo, vrs: ctypes.Array, nvr: int, buf: np.ndarray) -> int:
@@ -341,6 +332,18 @@ class Fmi3Slave(Slave):
         if st > 1 or self._early.value or self._term.value:
             self._after_step(st, t, h)
         self.time = t + h
+
+    def step_function(self) -> Callable[[float, float], None]:
+        """`do_step` as a closure over the raw fmi3DoStep and its out-arguments."""
+        f, c, after = self._dostep, self._c, self._after_step
+        early, term = self._early, self._term
+        r_event, r_term, r_early, r_last = self._r_event, self._r_term, self._r_early, self._r_last
+
+        def step(t: float, h: float) -> None:
+            st = f(c, t, h, True, r_event, r_term, r_early, r_last)
+            if st > 1 or early.value or term.value:
+                after(st, t, h)
+        return step
 
     def _after_step(self, st: int, t: float, h: float) -> None:
         """An error status, an early return (complete the step) or terminateSimulation."""

@@ -106,7 +106,7 @@ TRANSPORT = {"odrive": (1, _f32), "cia402": (2, _permille), "dbc": (1, _f32)}
 
 
 def transport_model_slave(spec, theta_delay: int, torque_q):
-    from cfmmr.orchestrator.slave import FmuSlave
+    from cfmmr.orchestrator.fmi2_slave import FmuSlave
 
     class TransportModel(FmuSlave):
         """The plant FMU seen through the CAN transport (see the module docstring)."""
