@@ -3,10 +3,14 @@ its result (`TrialResult`), its seeds, and running it in this process
 (`run_trial`, which the process pool and the Dask workers both call).
 
 The trial runs in a staging folder renamed into place when it ends (`place`), so a
-trial folder is never half-written; orchestrator.campaign runs many of them.
+trial folder is never half-written; orchestrator.campaign runs many of them. A
+worker keeps its FMU instances from one trial to the next and resets them when the
+next trial uses the same FMU files (`WORKER_SLAVES`, orchestrator/slave_pool.py).
 """
 from __future__ import annotations
 
+import atexit
+import contextlib
 import dataclasses
 import json
 import os
@@ -18,12 +22,17 @@ import uuid
 from pathlib import Path
 from typing import Any, Iterable
 
+from .slave_pool import SlavePool
+
 #: variables set from the trial seed when the scenario has them: "inst.var" -> offset
 SEED_VARIABLES: dict[str, int] = {"plant.seed": 0, "S1.bias_seed": 1, "S2.bias_seed": 2}
 #: the record choices besides patterns
 RECORD_SUMMARY, RECORD_ALL = "summary", "all"
 #: temporary trial folders live here until renamed into place
 STAGING = ".staging"
+#: the FMU instances this worker process (thread) keeps between its trials
+WORKER_SLAVES = SlavePool()
+atexit.register(WORKER_SLAVES.release)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,7 +126,7 @@ def seed_overrides(seed: int, available: Iterable[str]) -> list[str]:
 
 
 def run_trial(trial: Trial, out_root: str, fmu_dir: str | None = None,
-              recording: Recording = Recording()) -> dict:
+              recording: Recording = Recording(), reuse_instances: bool = True) -> dict:
     """Run one trial in this process into out_root/<key>; return its TrialResult
     as plain data.
 
@@ -125,6 +134,9 @@ def run_trial(trial: Trial, out_root: str, fmu_dir: str | None = None,
     failure of the simulation: the reason is in the result. The trial runs in
     out_root/.staging/<key>-<random> and is renamed to out_root/<key> at the end
     (an older folder of the same key, e.g. of an attempt cut short, is replaced).
+    With `reuse_instances` the FMU instances of this worker's previous trial are
+    reset and reused when this trial has the same FMU files (`WORKER_SLAVES`);
+    without, every instance is new.
     """
     from .scenario import load_scenario
     from .runner import run
@@ -144,8 +156,13 @@ def run_trial(trial: Trial, out_root: str, fmu_dir: str | None = None,
         scenario = load_scenario(trial.scenario, overrides=tuple(seed_set) + tuple(trial.overrides),
                                  stop_time=trial.stop_time, fmu_dir=fdir, model_descriptions=mds)
         recording.apply(scenario)
-        result = run(scenario, out_dir=staging, quiet=True, record_every=recording.every,
-                     handle_signals=False)   # the campaign owns the signals (cmd_campaign)
+        if not reuse_instances:
+            WORKER_SLAVES.release()
+        with WORKER_SLAVES.reusing(scenario) if reuse_instances else contextlib.nullcontext():
+            result = run(scenario, out_dir=staging, quiet=True, record_every=recording.every,
+                         handle_signals=False)   # the campaign owns the signals (cmd_campaign)
+        if result.status != "ok":
+            WORKER_SLAVES.discard()   # an instance that failed is not reused
         step_time = _step_time(staging)
         from .runfolder import metrics_kind
 
