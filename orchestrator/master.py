@@ -152,6 +152,8 @@ class _Inst:
     push: Callable[[], None] = None  # type: ignore[assignment]
     pull: Callable[[], None] = None  # type: ignore[assignment]
     pull_extra: Callable[[], None] | None = None
+    #: fills in_buf from the store (None: in_buf is a view of it, nothing to copy)
+    gather: Callable[[], None] | None = None
     seconds: float = 0.0
     steps: int = 0
 
@@ -391,6 +393,7 @@ class Master:
             self._guard(it, s.instantiate, "instantiate", t0)
             self._guard(it, lambda: s.setup(t0, self.stop_time), "setup", t0)
         for it in insts:
+            self._plan_gather(it)
             n_out = it.n_out
             out_view = self.bus[it.bus_lo: it.bus_lo + n_out]
             it.push, it.pull = it.slave.bind(it.inputs, it.in_buf, it.pub[:n_out], out_view)
@@ -421,23 +424,64 @@ class Master:
         self._build_schedule()
         self._initialized = True
 
+    def _plan_gather(self, it: _Inst) -> None:
+        """How `it`'s inputs get from the store into in_buf, the cheapest way: when they
+        sit in consecutive store slots, in_buf becomes a view of those slots (the slave
+        reads the store itself: no copy); a few runs of consecutive slots are one
+        ctypes memmove each; otherwise one np.take."""
+        src = it.in_src
+        n = len(src)
+        if n == 0:
+            return
+        runs: list[tuple[int, int, int]] = []    # (in_buf position, store position, length)
+        for k, i in enumerate(src.tolist()):
+            if runs and runs[-1][1] + runs[-1][2] == i:
+                runs[-1] = (runs[-1][0], runs[-1][1], runs[-1][2] + 1)
+            else:
+                runs.append((k, i, 1))
+        if len(runs) == 1:
+            lo = runs[0][1]
+            it.in_buf = self._store[lo: lo + n]
+            return
+        store, buf = self._store, it.in_buf
+        if len(runs) > 3:
+            take = np.take
+
+            def gather_take() -> None:
+                take(store, src, out=buf)
+            it.gather = gather_take
+            return
+        import ctypes
+
+        move = ctypes.memmove
+        s0, b0 = store.ctypes.data, buf.ctypes.data
+        plan = [(b0 + 8 * k, s0 + 8 * i, 8 * m) for k, i, m in runs]
+
+        def gather_runs() -> None:
+            for dst, from_, size in plan:
+                move(dst, from_, size)
+        it.gather = gather_runs
+
     def _exchange_in(self, it: _Inst) -> None:
         if len(it.inputs):
             if self._any_delay:   # initialization: no earlier point, delayed inputs see the current values
                 self._held[:] = self.bus
-            np.take(self._store, it.in_src, out=it.in_buf)
+            if it.gather is not None:
+                it.gather()
             self._guard(it, it.push, "set inputs", self.time)
 
     # -- the tick ---------------------------------------------------------------------------
-    def _step_op(self, it: _Inst, ticks: int) -> Callable[[int], None]:
-        """Step `it` over `ticks` base ticks from tick j: doStep(t_j, t_{j+ticks} - t_j).
+    def _step_op(self, it: _Inst, ticks: int, publish: bool = False) -> Callable[[int], None]:
+        """Step `it` over `ticks` base ticks from tick j: doStep(t_j, t_{j+ticks} - t_j);
+        with `publish`, also publish its outputs at t_{j+ticks} (`_pull_op` in the same op:
+        Gauss-Seidel steps and publishes each instance in turn).
 
         Any slave's failure other than a `SlaveError` (the gateway's, a test double's)
         becomes one naming the instance and the call; a try costs nothing unless it
         raises (Python >= 3.11), so every slave takes this one path."""
-        bus, src, buf, push = self._store, it.in_src, it.in_buf, it.push
+        gather, push, pull, extra = it.gather, it.push, it.pull, it.pull_extra
         step = it.slave.step_function()
-        take, pc = np.take, _time.perf_counter
+        pc = _time.perf_counter
         has_in = len(it.inputs) > 0
         A, B, C = self._A, self._B, self._C
         h_nominal = ticks * self.step_size
@@ -446,7 +490,8 @@ class Master:
             t0 = pc()
             try:
                 if has_in:
-                    take(bus, src, out=buf)
+                    if gather is not None:
+                        gather()
                     push()
                 t = (A + j * B) / C
                 # the step ends exactly on the next communication point: t + h == t_{j+ticks}
@@ -459,6 +504,16 @@ class Master:
                 t = (A + j * B) / C
                 raise SlaveError(it.name, t, f"do_step(t={t:.9g}, h={h_nominal:.9g}): "
                                  f"{type(e).__name__}: {e}") from e
+            if publish:
+                try:
+                    pull()
+                    if extra is not None:
+                        extra()
+                except SlaveError:
+                    raise
+                except Exception as e:
+                    raise SlaveError(it.name, self.time_of(j + ticks),
+                                     f"get outputs: {type(e).__name__}: {e}") from e
             it.seconds += pc() - t0
             it.steps += 1
         return op
@@ -539,6 +594,9 @@ class Master:
             if j == last:
                 p = self._std_pull[n]
             if self.algorithm == "gauss-seidel":
+                if s and p:   # step and publish in one op
+                    s = self._std_step_pull[n] if ticks == d else self._step_op(it, ticks, publish=True)
+                    p = None
                 steps += [x for x in (s, p) if x]
             else:
                 if s:
@@ -549,6 +607,7 @@ class Master:
 
     def _build_schedule(self) -> None:
         self._std_step = {n: self._step_op(it, it.decimation) for n, it in self._insts.items()}
+        self._std_step_pull = {n: self._step_op(it, it.decimation, publish=True) for n, it in self._insts.items()}
         self._std_pull = {n: self._pull_op(it) for n, it in self._insts.items()}
         period = self._pattern_period()
         self._period = period
