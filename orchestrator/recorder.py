@@ -1,7 +1,8 @@
 """Recording of published values, streamed to a columnar results file.
 
 `Recorder` copies one row per recorded tick from the master's value bus into a
-fixed buffer of `chunk_rows` rows; each full buffer goes to its `sink` as one
+fixed buffer of `chunk_rows` rows (in batches: the whole bus per tick, one
+memmove, the columns and times picked out per chunk); each full buffer goes to its `sink` as one
 chunk, so its memory does not grow with the stop time
 (tests/orchestrator/test_recorder.py::test_memory_does_not_grow_with_the_stop_time).
 Without a sink it keeps every row in memory (the HIL path, which hands its
@@ -34,6 +35,7 @@ shortest round-trip floats, so the CSV holds the recorded values bit for bit).
 from __future__ import annotations
 
 import csv
+import ctypes
 import json
 import math
 import os
@@ -42,6 +44,10 @@ from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
+
+_memmove = ctypes.memmove
+#: rows staged before their columns are picked out together (`Recorder`)
+BATCH = 64
 
 #: file names inside a run folder
 TIMESERIES = "timeseries.parquet"
@@ -162,15 +168,54 @@ class Recorder:
         else:
             per_row = 8 * (len(self.columns) + 1)
             self.n_max = max(1, chunk_rows if chunk_rows else min(planned, max(64, CHUNK_BYTES // per_row)))
-        self.data = np.empty((self.n_max, len(self.columns)))
-        self.time = np.empty(self.n_max)
+        self._data = np.empty((self.n_max, len(self.columns)))
+        self._time = np.empty(self.n_max)
+        # Batches: a recorded tick copies the whole bus (one memmove) and its tick number
+        # into a small staging block; the columns are picked and the times computed for
+        # BATCH rows at once (`_settle`). Only when the bus is a float64 block not much
+        # wider than the selection; otherwise one take per row.
+        self._batched = (bus.dtype == np.float64 and bus.flags.c_contiguous and bus.ndim == 1
+                         and bus.size <= 4 * len(self.columns) + 64)
+        if self._batched:
+            self._batch = min(self.n_max, BATCH)
+            self._raw = np.empty((self._batch, bus.size))
+            self._ticks = [0] * self._batch
+            self._row_bytes = 8 * bus.size
+            self._raw_addr, self._bus_addr = self._raw.ctypes.data, bus.ctypes.data
+        self._settled = 0     # rows of the buffer whose data/time are computed
         self._fill = 0        # rows in the buffer
         self.rows = 0         # rows recorded in all
         self._last: np.ndarray | None = None
         self._last_time: float | None = None
-        # held while rows go to the sink: `abort` (the signal watcher thread) never writes a
-        # chunk twice or into a writer the main thread is using
-        self._lock = threading.Lock()
+        # held while rows go to the sink or are settled: `abort` (the signal watcher thread)
+        # never writes a chunk twice, into a writer the main thread is using, or from a
+        # staging block being reused
+        self._lock = threading.RLock()
+
+    def _settle(self) -> None:
+        """Compute data and time of the rows recorded since the last call."""
+        lo, hi = self._settled, self._fill
+        if hi <= lo:
+            return
+        with self._lock:
+            if self._batched:
+                k = hi - lo
+                np.take(self._raw[:k], self._idx, axis=1, out=self._data[lo:hi])
+                time_of = self._time_of
+                self._time[lo:hi] = [time_of(t) for t in self._ticks[:k]]
+            self._settled = hi
+
+    @property
+    def data(self) -> np.ndarray:
+        """The buffer's rows x columns (rows [0, fill) recorded)."""
+        self._settle()
+        return self._data
+
+    @property
+    def time(self) -> np.ndarray:
+        """The buffer's row times."""
+        self._settle()
+        return self._time
 
     def record(self, tick: int, force: bool = False) -> None:
         """Record the bus at `tick` if it is on the `every` grid, or if `force` (the
@@ -179,11 +224,21 @@ class Recorder:
             return
         r = self._fill
         if r >= self.n_max:  # in memory, stepping past the planned stop (HIL, interactive use): grow
-            self.data = np.concatenate([self.data, np.empty_like(self.data)])
-            self.time = np.concatenate([self.time, np.empty_like(self.time)])
+            self._settle()
+            self._data = np.concatenate([self._data, np.empty_like(self._data)])
+            self._time = np.concatenate([self._time, np.empty_like(self._time)])
             self.n_max *= 2
-        np.take(self._bus, self._idx, out=self.data[r])
-        self.time[r] = self._time_of(tick)
+        if self._batched:
+            p = r - self._settled
+            _memmove(self._raw_addr + p * self._row_bytes, self._bus_addr, self._row_bytes)
+            self._ticks[p] = tick
+            if p + 1 == self._batch:
+                self._fill = r + 1
+                self._settle()
+        else:
+            np.take(self._bus, self._idx, out=self._data[r])
+            self._time[r] = self._time_of(tick)
+            self._settled = r + 1
         self._fill = r + 1
         self.rows += 1
         if self.sink is not None and self._fill == self.n_max:
@@ -195,9 +250,10 @@ class Recorder:
             return
         with self._lock:
             r = self._fill
-            self._last, self._last_time = self.data[r - 1].copy(), float(self.time[r - 1])
-            self.sink.write(self.time[:r], self.data[:r])
-            self._fill = 0
+            data, time_ = self.data, self.time
+            self._last, self._last_time = data[r - 1].copy(), float(time_[r - 1])
+            self.sink.write(time_[:r], data[:r])
+            self._fill = self._settled = 0
 
     def abort(self, timeout: float = 5.0) -> Path | None:
         """From another thread while the main thread may be inside an FMU call: write
@@ -209,9 +265,10 @@ class Recorder:
         try:
             r = self._fill
             if r:
-                self._last, self._last_time = self.data[r - 1].copy(), float(self.time[r - 1])
-                self.sink.write(self.time[:r].copy(), self.data[:r].copy())
-                self._fill = 0
+                data, time_ = self.data, self.time
+                self._last, self._last_time = data[r - 1].copy(), float(time_[r - 1])
+                self.sink.write(time_[:r].copy(), data[:r].copy())
+                self._fill = self._settled = 0
             return self.sink.close()
         finally:
             self._lock.release()
