@@ -479,7 +479,8 @@ class Master:
         Any slave's failure other than a `SlaveError` (the gateway's, a test double's)
         becomes one naming the instance and the call; a try costs nothing unless it
         raises (Python >= 3.11), so every slave takes this one path."""
-        gather, push, pull, extra = it.gather, it.push, it.pull, it.pull_extra
+        gather, push = it.gather, it.push
+        publish_now = self._publisher(it) if publish else None
         step = it.slave.step_function()
         pc = _time.perf_counter
         has_in = len(it.inputs) > 0
@@ -504,16 +505,8 @@ class Master:
                 t = (A + j * B) / C
                 raise SlaveError(it.name, t, f"do_step(t={t:.9g}, h={h_nominal:.9g}): "
                                  f"{type(e).__name__}: {e}") from e
-            if publish:
-                try:
-                    pull()
-                    if extra is not None:
-                        extra()
-                except SlaveError:
-                    raise
-                except Exception as e:
-                    raise SlaveError(it.name, self.time_of(j + ticks),
-                                     f"get outputs: {type(e).__name__}: {e}") from e
+            if publish_now is not None:
+                publish_now(j + ticks)
             it.seconds += pc() - t0
             it.steps += 1
         return op
@@ -561,12 +554,12 @@ class Master:
             return True
         return None
 
-    def _pull_op(self, it: _Inst) -> Callable[[int], None]:
-        """Publish `it`'s outputs at the end of tick j (time t_{j+1}); errors as in `_step_op`."""
-        pull, extra, pc = it.pull, it.pull_extra, _time.perf_counter
+    def _publisher(self, it: _Inst) -> Callable[[int], None]:
+        """publish(k): read `it`'s outputs (and recorded variables) onto the bus as of t_k;
+        a failure other than a `SlaveError` becomes one naming the instance."""
+        pull, extra = it.pull, it.pull_extra
 
-        def op(j: int) -> None:
-            t0 = pc()
+        def publish(k: int) -> None:
             try:
                 pull()
                 if extra is not None:
@@ -574,7 +567,16 @@ class Master:
             except SlaveError:
                 raise
             except Exception as e:
-                raise SlaveError(it.name, self.time_of(j + 1), f"get outputs: {type(e).__name__}: {e}") from e
+                raise SlaveError(it.name, self.time_of(k), f"get outputs: {type(e).__name__}: {e}") from e
+        return publish
+
+    def _pull_op(self, it: _Inst) -> Callable[[int], None]:
+        """Publish `it`'s outputs at the end of tick j (time t_{j+1})."""
+        publish, pc = self._publisher(it), _time.perf_counter
+
+        def op(j: int) -> None:
+            t0 = pc()
+            publish(j + 1)
             it.seconds += pc() - t0
         return op
 

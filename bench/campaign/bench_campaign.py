@@ -9,6 +9,9 @@
         wall time, per-trial overhead beyond the stepping loop (scheduling, FMU
         load, writing, returning the files), and the time to print the sweep
         table from trials.csv; then the same table for 10,000 rows.
+    .venv/bin/python bench/campaign/bench_campaign.py overhead --trials 5 [--no-reuse]
+        where a warm worker's time goes per trial, FMU instances reset and
+        reused between trials (default) or new for each (--no-reuse).
     .venv/bin/python bench/campaign/bench_campaign.py estimate --from RESULTS.json
         the paper estimate of a 10,000-trial sweep on 100 workers from the
         measured per-trial costs.
@@ -161,7 +164,9 @@ def _big_table(folder: Path, n: int) -> float:
 
 def overhead(args) -> dict:
     """Where a warm worker's time goes per trial: N trials in this process after
-    one warm-up (imports), from each trial's result and run.json."""
+    one warm-up (imports), from each trial's result and run.json; with the FMU
+    instances reset and reused between trials (the default), or, with --no-reuse,
+    new ones for every trial."""
     fmu = str(_fmu_dir())
     # run.json's wall_time ends when the stepping does: loading the scenario
     # before run() and finishing the files after it are the rest of the trial
@@ -169,7 +174,8 @@ def overhead(args) -> dict:
              "stepping": [], "whole trial": []}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.trials + 1):
-            res = run_trial(Trial(f"t{k}", TEST1, seed=k + 1, group="g", stop_time=args.stop_time), tmp, fmu)
+            res = run_trial(Trial(f"t{k}", TEST1, seed=k + 1, group="g", stop_time=args.stop_time), tmp, fmu,
+                            reuse_instances=not args.no_reuse)
             run = json.loads((Path(tmp) / f"t{k}" / "run.json").read_text())
             if k == 0:
                 continue
@@ -181,7 +187,11 @@ def overhead(args) -> dict:
     step = out["stepping"]
     for k, v in out.items():
         print(f"{k:40s} {v * 1e3:8.1f} ms  {100 * v / step:6.1f} % of the stepping")
-    return {"trials": args.trials, "stop_time": args.stop_time, "mean_s": out}
+    overhead_fraction = (out["whole trial"] - step) / step
+    print(f"per-trial overhead beyond the stepping: {100 * overhead_fraction:.1f} % "
+          f"({'new instances' if args.no_reuse else 'instances reset and reused'})")
+    return {"trials": args.trials, "stop_time": args.stop_time, "reuse": not args.no_reuse, "mean_s": out,
+            "overhead_fraction": overhead_fraction}
 
 
 def table(args) -> dict:
@@ -253,6 +263,7 @@ def main() -> int:
     o = sub.add_parser("overhead")
     o.add_argument("--trials", type=int, default=5)
     o.add_argument("--stop-time", type=float, default=10.0)
+    o.add_argument("--no-reuse", action="store_true", help="new FMU instances for every trial")
     t = sub.add_parser("table")
     t.add_argument("--rows", type=int, default=10_000)
     e = sub.add_parser("estimate")
