@@ -93,7 +93,8 @@ Stop requests
 Failures
     fmi2Discard (without fmi2Terminated)/Error/Fatal from any call raises
     `SlaveError` (instance, time, call). After every tick the published
-    outputs are checked for NaN/Inf with one dot product; a non-finite value
+    outputs are checked for NaN/Inf with one isfinite and one count (no FP flags,
+    so no errstate to switch per tick); a non-finite value
     raises `SlaveError` naming the instance, the variable and the time. Either
     way the master stops at the last complete communication point and the
     recorder keeps everything before it.
@@ -332,7 +333,7 @@ class Master:
         self.bus = self._store[:size]
         self._held = self._store[size:]
         self._any_delay = any(c.delay for c in self.scenario.connections)
-        self._zeros = np.zeros(self._n_checked)
+        self._finite = np.zeros(self._n_checked, dtype=bool)   # isfinite's output, reused
         self._checked = self.bus[: self._n_checked]
         self.index: dict[str, int] = {}
         for n in names:
@@ -648,9 +649,7 @@ class Master:
         for op in self._ops(j):
             op(j)
         self.tick = j + 1
-        with np.errstate(invalid="ignore"):   # inf * 0 = nan is the signal, not a warning
-            finite = math.isfinite(self._checked.dot(self._zeros))
-        if not finite:
+        if not self._all_finite():
             self._check_finite(self.time_of(j + 1))
         if self._halt[0] and self._end_tick is not None:
             self._halted(j + 1)
@@ -667,7 +666,8 @@ class Master:
         if not self._initialized:
             raise MasterError("Master.run() before initialize()")
         end = self.n_ticks if until_tick is None else until_tick
-        checked, zeros, isfinite, errstate = self._checked, self._zeros, math.isfinite, np.errstate
+        checked, flags, n_checked = self._checked, self._finite, self._n_checked
+        isfinite, count = np.isfinite, np.count_nonzero
         pattern, period, regular_end, n_ticks = self._pattern, self._period, self._regular_end, self.n_ticks
         j = self.tick
         bus, held, any_delay, halt = self.bus, self._held, self._any_delay, self._halt
@@ -681,9 +681,7 @@ class Master:
                 op(j)
             j += 1
             self.tick = j
-            with errstate(invalid="ignore"):   # inf * 0 = nan is the signal, not a warning
-                finite = isfinite(checked.dot(zeros))
-            if not finite:
+            if count(isfinite(checked, out=flags)) != n_checked:
                 self._check_finite(self.time_of(j))
             if halt[0]:
                 record = self._halted(j)
@@ -698,10 +696,13 @@ class Master:
         if j >= self.n_ticks:
             self.finished = True
 
+    def _all_finite(self) -> bool:
+        """Every published output is finite."""
+        return np.count_nonzero(np.isfinite(self._checked, out=self._finite)) == self._n_checked
+
     def _check_finite(self, t: float) -> None:
-        with np.errstate(invalid="ignore"):   # inf * 0 = nan is the signal, not a warning
-            if math.isfinite(self._checked.dot(self._zeros)):
-                return
+        if self._all_finite():
+            return
         for n in self.order:  # first in stepping order = where it appeared
             it = self._insts[n]
             vals = self.bus[it.bus_lo: it.bus_lo + it.n_out]
