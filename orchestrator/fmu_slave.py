@@ -25,7 +25,7 @@ import zipfile
 from pathlib import Path
 from typing import Any, Callable, ClassVar, Mapping
 
-from .slave import Slave, SlaveError, Value, sha256
+from .slave import Slave, SlaveError, sha256
 
 #: FMI status value of Fatal in both versions (after it nothing may be called)
 FATAL = 4
