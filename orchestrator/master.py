@@ -1,4 +1,4 @@
-"""Fixed-step co-simulation master over `Slave`s (any FMI 2.0 CS FMU).
+"""Fixed-step co-simulation master over `Slave`s (FMI 2.0 / 3.0 CS FMUs, the HIL gateway).
 
 Time
     The master counts integer base ticks; the time of tick k is
@@ -93,14 +93,16 @@ Stop requests
 Failures
     fmi2Discard (without fmi2Terminated)/Error/Fatal from any call raises
     `SlaveError` (instance, time, call). After every tick the published
-    outputs are checked for NaN/Inf with one dot product; a non-finite value
+    outputs are checked for NaN/Inf with one isfinite and one count (no FP flags,
+    so no errstate to switch per tick); a non-finite value
     raises `SlaveError` naming the instance, the variable and the time. Either
     way the master stops at the last complete communication point and the
     recorder keeps everything before it.
 
 Per-tick overhead is kept small: every exchange is bound once to
-preallocated numpy buffers (`Slave.bind`: the C ``fmi2Get/SetReal`` bound in
-`orchestrator.fmi2c` for FMUs), the tick's operations are precomputed per residue of the decimation
+preallocated numpy buffers (`Slave.bind`: the C get/set functions bound in
+orchestrator/fmi2c.py and orchestrator/fmi3/binding.py for FMUs), every doStep
+is the slave's `step_function()`, the tick's operations are precomputed per residue of the decimation
 pattern, and the loop does no name lookups or allocations.
 """
 from __future__ import annotations
@@ -113,21 +115,21 @@ from typing import TYPE_CHECKING, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .fmi3 import master_hooks as _fmi3
+from .fmi3.arrays import expand as expand_arrays
 from .master_rules import ALGORITHMS, MAX_PATTERN, AlgebraicLoopError, MasterError, step_fraction, tick_count
-from .slave import FmuSlave, Slave, SlaveError, SlaveTerminated
+from .open_slave import open_slave
+from .slave import Slave, SlaveError, SlaveTerminated
 
 if TYPE_CHECKING:
     from .scenario import Scenario
 
 
-def _open_fmu(name: str, spec) -> FmuSlave:
-    """The FmuSlave of instance `name`; any problem reading the FMU (missing file, invalid
-    modelDescription, undefined unit, bad parameter) becomes a MasterError naming the
-    instance and the file."""
+def _open_fmu(name: str, spec) -> Slave:
+    """The slave of instance `name` (`open_slave`: by fmiVersion); any problem reading the
+    FMU (missing file, invalid modelDescription, undefined unit, bad parameter) becomes a
+    MasterError naming the instance and the file."""
     try:
-        # FMI 3.0 hook: FmuSlave or Fmi3Slave by fmiVersion (orchestrator/fmi3)
-        return _fmi3.make_slave(name, spec)
+        return open_slave(name, spec)
     except (ValueError, FileNotFoundError) as e:
         msg = str(e)
         if msg.startswith(f"instance {name}"):
@@ -151,6 +153,8 @@ class _Inst:
     push: Callable[[], None] = None  # type: ignore[assignment]
     pull: Callable[[], None] = None  # type: ignore[assignment]
     pull_extra: Callable[[], None] | None = None
+    #: fills in_buf from the store (None: in_buf is a view of it, nothing to copy)
+    gather: Callable[[], None] | None = None
     seconds: float = 0.0
     steps: int = 0
 
@@ -159,7 +163,7 @@ class Master:
     """Fixed-step master; see the module docstring for the semantics.
 
     ``slaves`` replaces instances by name (e.g. the HIL gateway for "plant");
-    the others are `FmuSlave`s of the scenario's FMUs. ``record`` lists extra
+    the others are the scenario's FMUs (`open_slave`). ``record`` lists extra
     "inst.var" (any causality) to publish for recording; connected outputs are
     always published.
     """
@@ -205,8 +209,8 @@ class Master:
             if isinstance(dec, bool) or not isinstance(dec, int) or dec < 1:
                 raise MasterError(f"instance {name}: decimation must be an integer >= 1, got {dec!r}")
             self.slaves[name] = given[name] if name in given else _open_fmu(name, spec)
-        # FMI 3.0 hook: array connections/outputs -> element ones (orchestrator/fmi3)
-        self.scenario = _fmi3.expand_arrays(scenario, self.slaves)
+        # FMI 3.0 array connections/outputs -> element ones (orchestrator/fmi3/arrays.py)
+        self.scenario = expand_arrays(scenario, self.slaves)
         self._check_connections()
         self.order = self._compute_order()
         self._layout(list(record))
@@ -329,7 +333,7 @@ class Master:
         self.bus = self._store[:size]
         self._held = self._store[size:]
         self._any_delay = any(c.delay for c in self.scenario.connections)
-        self._zeros = np.zeros(self._n_checked)
+        self._finite = np.zeros(self._n_checked, dtype=bool)   # isfinite's output, reused
         self._checked = self.bus[: self._n_checked]
         self.index: dict[str, int] = {}
         for n in names:
@@ -390,6 +394,7 @@ class Master:
             self._guard(it, s.instantiate, "instantiate", t0)
             self._guard(it, lambda: s.setup(t0, self.stop_time), "setup", t0)
         for it in insts:
+            self._plan_gather(it)
             n_out = it.n_out
             out_view = self.bus[it.bus_lo: it.bus_lo + n_out]
             it.push, it.pull = it.slave.bind(it.inputs, it.in_buf, it.pub[:n_out], out_view)
@@ -420,50 +425,92 @@ class Master:
         self._build_schedule()
         self._initialized = True
 
+    def _plan_gather(self, it: _Inst) -> None:
+        """How `it`'s inputs get from the store into in_buf, the cheapest way: when they
+        sit in consecutive store slots, in_buf becomes a view of those slots (the slave
+        reads the store itself: no copy); a few runs of consecutive slots are one
+        ctypes memmove each; otherwise one np.take."""
+        src = it.in_src
+        n = len(src)
+        if n == 0:
+            return
+        runs: list[tuple[int, int, int]] = []    # (in_buf position, store position, length)
+        for k, i in enumerate(src.tolist()):
+            if runs and runs[-1][1] + runs[-1][2] == i:
+                runs[-1] = (runs[-1][0], runs[-1][1], runs[-1][2] + 1)
+            else:
+                runs.append((k, i, 1))
+        if len(runs) == 1:
+            lo = runs[0][1]
+            it.in_buf = self._store[lo: lo + n]
+            return
+        store, buf = self._store, it.in_buf
+        if len(runs) > 3:
+            take = np.take
+
+            def gather_take() -> None:
+                take(store, src, out=buf)
+            it.gather = gather_take
+            return
+        import ctypes
+
+        move = ctypes.memmove
+        s0, b0 = store.ctypes.data, buf.ctypes.data
+        plan = [(b0 + 8 * k, s0 + 8 * i, 8 * m) for k, i, m in runs]
+
+        def gather_runs() -> None:
+            for dst, from_, size in plan:
+                move(dst, from_, size)
+        it.gather = gather_runs
+
     def _exchange_in(self, it: _Inst) -> None:
         if len(it.inputs):
             if self._any_delay:   # initialization: no earlier point, delayed inputs see the current values
                 self._held[:] = self.bus
-            np.take(self._store, it.in_src, out=it.in_buf)
+            if it.gather is not None:
+                it.gather()
             self._guard(it, it.push, "set inputs", self.time)
 
     # -- the tick ---------------------------------------------------------------------------
-    def _step_op(self, it: _Inst, ticks: int) -> Callable[[int], None]:
-        """Step `it` over `ticks` base ticks from tick j: doStep(t_j, t_{j+ticks} - t_j)."""
-        bus, src, buf, push = self._store, it.in_src, it.in_buf, it.push
-        step = it.slave.step_function() if isinstance(it.slave, FmuSlave) else it.slave.do_step
-        take, pc = np.take, _time.perf_counter
+    def _step_op(self, it: _Inst, ticks: int, publish: bool = False) -> Callable[[int], None]:
+        """Step `it` over `ticks` base ticks from tick j: doStep(t_j, t_{j+ticks} - t_j);
+        with `publish`, also publish its outputs at t_{j+ticks} (`_pull_op` in the same op:
+        Gauss-Seidel steps and publishes each instance in turn).
+
+        Any slave's failure other than a `SlaveError` (the gateway's, a test double's)
+        becomes one naming the instance and the call; a try costs nothing unless it
+        raises (Python >= 3.11), so every slave takes this one path."""
+        gather, push = it.gather, it.push
+        publish_now = self._publisher(it) if publish else None
+        step = it.slave.step_function()
+        pc = _time.perf_counter
         has_in = len(it.inputs) > 0
-        generic = not isinstance(it.slave, FmuSlave)
         A, B, C = self._A, self._B, self._C
+        h_nominal = ticks * self.step_size
 
         def op(j: int) -> None:
             t0 = pc()
-            if has_in:
-                take(bus, src, out=buf)
-                push()
-            t = (A + j * B) / C
-            # the step ends exactly on the next communication point: t + h == t_{j+ticks}
             try:
+                if has_in:
+                    if gather is not None:
+                        gather()
+                    push()
+                t = (A + j * B) / C
+                # the step ends exactly on the next communication point: t + h == t_{j+ticks}
                 step(t, (A + (j + ticks) * B) / C - t)
-            except SlaveTerminated as e:   # zero cost unless raised (Python >= 3.11)
+            except SlaveTerminated as e:
                 self._on_terminated(it, e, j, ticks)
-            it.seconds += pc() - t0
-            it.steps += 1
-
-        if not generic:
-            return op
-
-        def guarded(j: int) -> None:
-            try:
-                op(j)
             except SlaveError:
                 raise
             except Exception as e:
                 t = (A + j * B) / C
-                raise SlaveError(it.name, t, f"do_step(t={t:.9g}, h={ticks * self.step_size:.9g}): "
+                raise SlaveError(it.name, t, f"do_step(t={t:.9g}, h={h_nominal:.9g}): "
                                  f"{type(e).__name__}: {e}") from e
-        return guarded
+            if publish_now is not None:
+                publish_now(j + ticks)
+            it.seconds += pc() - t0
+            it.steps += 1
+        return op
 
     def _on_terminated(self, it: _Inst, e: SlaveTerminated, j: int, ticks: int) -> None:
         """`it` ended the simulation during its step from tick j over `ticks` ticks."""
@@ -508,29 +555,31 @@ class Master:
             return True
         return None
 
-    def _pull_op(self, it: _Inst) -> Callable[[int], None]:
-        """Publish `it`'s outputs at the end of tick j (time t_{j+1})."""
-        pull, extra, pc = it.pull, it.pull_extra, _time.perf_counter
-        generic = not isinstance(it.slave, FmuSlave)
+    def _publisher(self, it: _Inst) -> Callable[[int], None]:
+        """publish(k): read `it`'s outputs (and recorded variables) onto the bus as of t_k;
+        a failure other than a `SlaveError` becomes one naming the instance."""
+        pull, extra = it.pull, it.pull_extra
 
-        def op(j: int) -> None:
-            t0 = pc()
-            pull()
-            if extra is not None:
-                extra()
-            it.seconds += pc() - t0
-
-        if not generic:
-            return op
-
-        def guarded(j: int) -> None:
+        def publish(k: int) -> None:
             try:
-                op(j)
+                pull()
+                if extra is not None:
+                    extra()
             except SlaveError:
                 raise
             except Exception as e:
-                raise SlaveError(it.name, self.time_of(j + 1), f"get outputs: {type(e).__name__}: {e}") from e
-        return guarded
+                raise SlaveError(it.name, self.time_of(k), f"get outputs: {type(e).__name__}: {e}") from e
+        return publish
+
+    def _pull_op(self, it: _Inst) -> Callable[[int], None]:
+        """Publish `it`'s outputs at the end of tick j (time t_{j+1})."""
+        publish, pc = self._publisher(it), _time.perf_counter
+
+        def op(j: int) -> None:
+            t0 = pc()
+            publish(j + 1)
+            it.seconds += pc() - t0
+        return op
 
     def _ops_for(self, j: int, end: int | None) -> list[Callable[[int], None]]:
         """Operations of tick j, in execution order, each called with j."""
@@ -548,6 +597,9 @@ class Master:
             if j == last:
                 p = self._std_pull[n]
             if self.algorithm == "gauss-seidel":
+                if s and p:   # step and publish in one op
+                    s = self._std_step_pull[n] if ticks == d else self._step_op(it, ticks, publish=True)
+                    p = None
                 steps += [x for x in (s, p) if x]
             else:
                 if s:
@@ -558,6 +610,7 @@ class Master:
 
     def _build_schedule(self) -> None:
         self._std_step = {n: self._step_op(it, it.decimation) for n, it in self._insts.items()}
+        self._std_step_pull = {n: self._step_op(it, it.decimation, publish=True) for n, it in self._insts.items()}
         self._std_pull = {n: self._pull_op(it) for n, it in self._insts.items()}
         period = self._pattern_period()
         self._period = period
@@ -596,9 +649,7 @@ class Master:
         for op in self._ops(j):
             op(j)
         self.tick = j + 1
-        with np.errstate(invalid="ignore"):   # inf * 0 = nan is the signal, not a warning
-            finite = math.isfinite(self._checked.dot(self._zeros))
-        if not finite:
+        if not self._all_finite():
             self._check_finite(self.time_of(j + 1))
         if self._halt[0] and self._end_tick is not None:
             self._halted(j + 1)
@@ -615,7 +666,8 @@ class Master:
         if not self._initialized:
             raise MasterError("Master.run() before initialize()")
         end = self.n_ticks if until_tick is None else until_tick
-        checked, zeros, isfinite, errstate = self._checked, self._zeros, math.isfinite, np.errstate
+        checked, flags, n_checked = self._checked, self._finite, self._n_checked
+        isfinite, count = np.isfinite, np.count_nonzero
         pattern, period, regular_end, n_ticks = self._pattern, self._period, self._regular_end, self.n_ticks
         j = self.tick
         bus, held, any_delay, halt = self.bus, self._held, self._any_delay, self._halt
@@ -629,9 +681,7 @@ class Master:
                 op(j)
             j += 1
             self.tick = j
-            with errstate(invalid="ignore"):   # inf * 0 = nan is the signal, not a warning
-                finite = isfinite(checked.dot(zeros))
-            if not finite:
+            if count(isfinite(checked, out=flags)) != n_checked:
                 self._check_finite(self.time_of(j))
             if halt[0]:
                 record = self._halted(j)
@@ -646,10 +696,13 @@ class Master:
         if j >= self.n_ticks:
             self.finished = True
 
+    def _all_finite(self) -> bool:
+        """Every published output is finite."""
+        return np.count_nonzero(np.isfinite(self._checked, out=self._finite)) == self._n_checked
+
     def _check_finite(self, t: float) -> None:
-        with np.errstate(invalid="ignore"):   # inf * 0 = nan is the signal, not a warning
-            if math.isfinite(self._checked.dot(self._zeros)):
-                return
+        if self._all_finite():
+            return
         for n in self.order:  # first in stepping order = where it appeared
             it = self._insts[n]
             vals = self.bus[it.bus_lo: it.bus_lo + it.n_out]
