@@ -82,7 +82,7 @@ def _table(rows: list[dict], columns: list[str]) -> str:
 
 def describe(md, wanted: set[str] | None = None) -> dict:
     """The interface as plain data (also the --json output)."""
-    from .validate import feedthrough
+    from .model_view import feedthrough
 
     cs = md.coSimulation
     capabilities = {name: getattr(cs, name, None) for name in CAPABILITIES} if cs is not None else {}

@@ -205,8 +205,10 @@ class Master:
             if isinstance(dec, bool) or not isinstance(dec, int) or dec < 1:
                 raise MasterError(f"instance {name}: decimation must be an integer >= 1, got {dec!r}")
             self.slaves[name] = given[name] if name in given else _open_fmu(name, spec)
-        # FMI 3.0 hook: array connections/outputs -> element ones (orchestrator/fmi3)
-        self.scenario = _fmi3.expand_arrays(scenario, self.slaves)
+        from .model_view import expand_arrays
+
+        # array connections/outputs -> element ones: one bus slot per element
+        self.scenario = expand_arrays(scenario, self.slaves)
         self._check_connections()
         self.order = self._compute_order()
         self._layout(list(record))

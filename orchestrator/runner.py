@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Mapping
 
 from .engine_common import RunProgress, RunResult, default_out_dir, recorded_columns
-from .fmi3 import master_hooks as _fmi3_hooks
+from .fmi3.opaque import text_decoder
 from .fmi3.types import INTEGER_TYPES
 from .interrupt import StopOnSignal
 from .recorder import TIMESERIES, ParquetSink, Recorder, column_types, column_units, write_json
@@ -78,12 +78,12 @@ def run(scenario: "Scenario", *, out_dir: Path | None = None, slaves: Mapping[st
     from .master import Master, MasterError
 
     master = Master(scenario, slaves=slaves, algorithm=algorithm)
-    # FMI 3.0 hook: master.scenario has array connections/outputs expanded into elements
+    # master.scenario has array connections/outputs expanded into elements (model_view.expand_arrays)
     cols, notes = recorded_columns(master.scenario, master.has_variable)
     master.set_recording(cols)
     integer_columns = [c for c in cols
                        if master.slaves[c.partition(".")[0]].variables[c.partition(".")[2]].type
-                       in INTEGER_TYPES]   # FMI 3.0 hook: Int8..UInt64 too
+                       in INTEGER_TYPES]   # FMI 2.0 Integer, FMI 3.0 Int8..UInt64, Boolean, Enumeration
     out_dir = Path(out_dir) if out_dir is not None else default_out_dir(scenario.name)
     out_dir.mkdir(parents=True, exist_ok=True)
     # streamed to timeseries.parquet in chunks: the memory does not grow with the stop time
@@ -91,7 +91,7 @@ def run(scenario: "Scenario", *, out_dir: Path | None = None, slaves: Mapping[st
                        units=column_units(master.slaves, cols),
                        metadata={"scenario": scenario.name, "seeds": seeds(scenario),
                                  "fmus": fmu_checksums(scenario, replaced=list(slaves or ()))},
-                       decode=_fmi3_hooks.text_decoder(master))  # FMI 3.0 hook: String/Binary tokens -> text
+                       decode=text_decoder(master.slaves))  # String/Binary tokens -> text
     rec = Recorder(cols, master.bus, [master.index[c] for c in cols], master.n_ticks, master.time_of,
                    every=record_every, integer_columns=integer_columns, sink=sink)
     started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")

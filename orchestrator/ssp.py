@@ -41,8 +41,8 @@ import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
-from . import fmi3 as _fmi3
-from .fmi3 import ssp as _fmi3_ssp
+from .model_description import load_model_description
+from .model_view import ModelView, element_names, view_of
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -57,11 +57,13 @@ NS = {
 OSP_TYPE = "com.opensimulationplatform"
 CFMMR_TYPE = "org.cfmmr.scenario"
 SSD_NAME = "SystemStructure.ssd"
-_FMI_TO_SSC = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
-               "String": "String"}
-# --- FMI 3.0 hook: FMI 3.0 types as SSP 1.0 types (orchestrator/fmi3/ssp.py) ---
-_FMI_TO_SSC.update(_fmi3_ssp.SSC_TYPES)
-# --- end FMI 3.0 hook ---
+#: the SSP 1.0 type of a variable by its kind (`model_view.Variable.kind`), for both FMI
+#: versions: SSP 1.0 has no Float32/Int8/...: every float is Real, every integer width and
+#: an enumeration Integer; a Binary value travels as its hex text (our .ssv reader takes
+#: Real/Integer/Boolean/String; the modelDescription keeps the exact type, and validation
+#: on import checks the values against it). Anything else (a Clock) is written as Real.
+_KIND_TO_SSC = {"float": "Real", "int": "Integer", "enum": "Integer", "bool": "Boolean", "string": "String",
+                "binary": "String"}
 
 
 def ns_duration(seconds: float) -> int:
@@ -100,23 +102,43 @@ def is_ssp(source: str | Path) -> bool:
 
 # -- export ---------------------------------------------------------------------------------
 
-def _model_descriptions(scenario: "Scenario") -> dict[str, Any]:
-    from fmpy import read_model_description
-
-    cache: dict[Path, Any] = {}
+def _model_views(scenario: "Scenario") -> dict[str, ModelView]:
+    cache: dict[Path, ModelView] = {}
     out = {}
     for name, spec in scenario.instances.items():
         p = Path(spec.fmu).resolve()
         if p not in cache:
             if not p.is_file():
                 raise FileNotFoundError(f"instance {name}: FMU file {p} does not exist")
-            cache[p] = read_model_description(str(p))
+            cache[p] = view_of(load_model_description(p))
         out[name] = cache[p]
     return out
 
 
-def _ssv_value(parent: ET.Element, type_: str, value: Any) -> None:
-    t = _FMI_TO_SSC.get(type_, "Real")
+def _ssc_type(kind: str) -> str:
+    return _KIND_TO_SSC.get(kind, "Real")
+
+
+def _ssv_parameters(parameters: dict[str, Any], view: ModelView) -> dict[str, Any]:
+    """The parameters with each array value split into element parameters ``name[i]`` /
+    ``name[i,j]`` (row-major), which `read_ssp` reads back as element parameters (SSP 1.0
+    has no arrays; array connections stay connections between the array connectors)."""
+    import numpy as np
+
+    out: dict[str, Any] = {}
+    for name, value in parameters.items():
+        var = view.variables.get(name)
+        shape = var.shape if var is not None else ()
+        if shape and isinstance(value, list):
+            flat = np.asarray(value, dtype=object).ravel().tolist()
+            out.update(zip(element_names(name, shape), flat))
+        else:
+            out[name] = value
+    return out
+
+
+def _ssv_value(parent: ET.Element, kind: str, value: Any) -> None:
+    t = _ssc_type(kind)
     if t == "Real":
         v = _fmt(value)
     elif t == "Integer":
@@ -147,7 +169,7 @@ def build_package(scenario: "Scenario", directory: Path, *, link_fmus: bool = Fa
     """
     for prefix in ("ssd", "ssc", "ssv", "osp", "cfmmr"):
         ET.register_namespace(prefix, NS[prefix])
-    mds = _model_descriptions(scenario)
+    views = _model_views(scenario)
     directory = Path(directory)
     res = directory / "resources"
     res.mkdir(parents=True, exist_ok=True)
@@ -182,10 +204,7 @@ def build_package(scenario: "Scenario", directory: Path, *, link_fmus: bool = Fa
         used[c.src].setdefault(c.src_var, "output")
         used[c.dst].setdefault(c.dst_var, "input")
     for name, spec in scenario.instances.items():
-        md = mds[name]
-        variables = {v.name: v for v in md.modelVariables}
-        if _fmi3.is_fmi3(md):   # FMI 3.0 hook: array elements name[i,j] as variables
-            variables = _fmi3.variable_table(md)
+        variables = views[name].variables
         for pname in spec.parameters:
             if pname not in variables:
                 raise ValueError(f"instance {name}: {Path(spec.fmu).name} has no variable {pname!r}")
@@ -200,16 +219,17 @@ def build_package(scenario: "Scenario", directory: Path, *, link_fmus: bool = Fa
             if v is None:
                 raise ValueError(f"connection to {name}.{var}: {Path(spec.fmu).name} has no variable {var!r}")
             con = ET.SubElement(connectors, f"{{{NS['ssd']}}}Connector", {"name": var, "kind": kind})
-            attrs = {"unit": v.unit} if v.type == "Real" and getattr(v, "unit", None) else {}
-            ET.SubElement(con, f"{{{NS['ssc']}}}{_FMI_TO_SSC.get(v.type, 'Real')}", attrs)
+            # the unit the variable itself declares (not its declared type's), on FMI 2.0 Reals
+            own_unit = getattr(v.source, "unit", None)
+            attrs = {"unit": own_unit} if v.type == "Real" and own_unit else {}
+            ET.SubElement(con, f"{{{NS['ssc']}}}{_ssc_type(v.kind)}", attrs)
         if spec.parameters:
             ssv_name = f"resources/{name}.ssv"
             pset = ET.Element(f"{{{NS['ssv']}}}ParameterSet", {"version": "1.0", "name": name})
             params = ET.SubElement(pset, f"{{{NS['ssv']}}}Parameters")
-            # FMI 3.0 hook: an array parameter as one .ssv parameter per element
-            for pname, value in _fmi3_ssp.ssv_parameters(spec.parameters, variables).items():
+            for pname, value in _ssv_parameters(spec.parameters, views[name]).items():
                 p = ET.SubElement(params, f"{{{NS['ssv']}}}Parameter", {"name": pname})
-                _ssv_value(p, variables[pname].type, value)
+                _ssv_value(p, variables[pname].kind, value)
             _write_xml(pset, directory / ssv_name)
             bindings = ET.SubElement(comp, f"{{{NS['ssd']}}}ParameterBindings")
             ET.SubElement(bindings, f"{{{NS['ssd']}}}ParameterBinding",

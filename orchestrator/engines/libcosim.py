@@ -47,13 +47,15 @@ import shutil
 import tempfile
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..interrupt import StopOnSignal
-from ..recorder import write_json
 from ..engine_common import RunProgress, RunResult, default_out_dir, recorded_columns
+from ..interrupt import StopOnSignal
+from ..model_description import load_model_description
+from ..model_view import ModelView, Variable, view_of
+from ..recorder import write_json
 from ..runfolder import build_run_info, finish_folder
 from . import libcosim_c
 
@@ -75,10 +77,27 @@ TERMINATED_NOTE = ("libcosim reports a step an FMU did not complete (fmi2Discard
 _last_error = libcosim_c.last_error
 
 
+def refuse_fmi3(scenario: "Scenario") -> None:
+    """libcosim (libcosimpy 0.0.6, FMI Library) loads FMI 1.0/2.0 only; handing it an
+    FMI 3.0 FMU crashes the process (tests/orchestrator/test_fmi3_engine.py), so refuse first.
+    An FMU that cannot be read is reported later, with the others' problems."""
+    fmi3 = []
+    for name, spec in scenario.instances.items():
+        path = Path(spec.fmu)
+        try:
+            md = load_model_description(path) if path.is_file() else None
+        except Exception:   # unreadable: reported when the FMUs are read below
+            md = None
+        if md is not None and view_of(md).is_fmi3:
+            fmi3.append(f"{name} ({path.name})")
+    if fmi3:
+        raise ValueError(f"the libcosim engine cannot load FMI 3.0 FMUs: {', '.join(fmi3)}; "
+                         "run this scenario with --engine ours")
+
+
 def run_libcosim(scenario: "Scenario", *, out_dir: Path | None = None, quiet: bool = False,
                  algorithm: str | None = None, record_every: int = 1) -> RunResult:
     """Run `scenario` on libcosim; see the module docstring."""
-    from fmpy import read_model_description
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -86,9 +105,7 @@ def run_libcosim(scenario: "Scenario", *, out_dir: Path | None = None, quiet: bo
     from ..master_rules import MasterError, step_fraction, tick_count
     from ..ssp import build_package, ns_duration
 
-    from ..fmi3.master_hooks import refuse_on_libcosim
-
-    refuse_on_libcosim(scenario)   # FMI 3.0 hook: libcosim cannot load FMI 3.0 FMUs
+    refuse_fmi3(scenario)
     notes: list[str] = []
     if algorithm == "gauss-seidel":
         raise ValueError("libcosim's fixed-step algorithm is Jacobi; use --algorithm jacobi "
@@ -105,23 +122,21 @@ def run_libcosim(scenario: "Scenario", *, out_dir: Path | None = None, quiet: bo
             notes.append(f"{name}: the stop time is not a multiple of its step "
                          f"({spec.decimation} x {h} s); libcosim does not shorten its last step")
 
-    mds = {}
-    cache: dict[Path, Any] = {}
+    views: dict[str, ModelView] = {}
+    cache: dict[Path, ModelView] = {}
     for name, spec in scenario.instances.items():
         p = Path(spec.fmu).resolve()
         if p not in cache:
             try:
-                cache[p] = read_model_description(str(p))
+                cache[p] = view_of(load_model_description(p))
             except Exception as e:   # missing file, invalid XML, fmpy's ValidationError
                 raise MasterError(f"instance {name}: {spec.fmu}: invalid FMU ({type(e).__name__}: {e})") from None
-        mds[name] = cache[p]
+        views[name] = cache[p]
 
-    def var(full: str):
+    def var(full: str) -> Variable | None:
         inst, _, v = full.partition(".")
-        md = mds.get(inst)
-        if md is None:
-            return None
-        return next((x for x in md.modelVariables if x.name == v), None)
+        view = views.get(inst)
+        return None if view is None else view.variables.get(v)
 
     cols, more = recorded_columns(scenario, lambda full: var(full) is not None)
     notes += more
@@ -161,14 +176,14 @@ def run_libcosim(scenario: "Scenario", *, out_dir: Path | None = None, quiet: bo
             if t != "Real":
                 integer_columns.append(c)
             if t == "Real":
-                ok = ts.start_time_series(idx[inst], v.valueReference, CosimVariableType.REAL)
+                ok = ts.start_time_series(idx[inst], v.value_reference, CosimVariableType.REAL)
             elif t == "Integer":
-                ok = ts.start_time_series(idx[inst], v.valueReference, CosimVariableType.INTEGER)
+                ok = ts.start_time_series(idx[inst], v.value_reference, CosimVariableType.INTEGER)
             else:
                 ok = True
             if not ok:
                 raise LibcosimError(f"libcosim cannot observe {c}: {_last_error()}")
-            kinds.append((c, idx[inst], v.valueReference, t))
+            kinds.append((c, idx[inst], v.value_reference, t))
         bools = [(i, s, vr) for i, (c, s, vr, t) in enumerate(kinds) if t == "Boolean"]
         bool_rows = np.full((n_ticks + 1, len(bools)), np.nan) if bools else None
 

@@ -15,7 +15,7 @@ rows); interning keeps repeated values free.
 """
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -78,3 +78,15 @@ def opaque_columns(columns: Sequence[str], type_of) -> dict[str, str]:
         if t in OPAQUE_TYPES:
             out[c] = t
     return out
+
+
+def text_decoder(slaves: Mapping[str, Any]) -> Callable[[str, np.ndarray], list[str]]:
+    """decode(column, tokens) -> texts for the results file's String/Binary columns
+    (recorder.ParquetSink writes a chunk at a time); `slaves` by instance name."""
+    def decode(column: str, tokens: np.ndarray) -> list[str]:
+        inst, _, var = column.partition(".")
+        v = slaves[inst].variables[var]
+        binary = v.type == "Binary"
+        assert v.type in OPAQUE_TYPES
+        return [text_of(VALUES.value(float(x), binary)) for x in tokens.tolist()]
+    return decode

@@ -104,12 +104,15 @@ def info(type_name: str) -> TypeInfo:
 
 
 def _items(var: Any, ordered: bool = False) -> tuple[tuple[str, int], ...] | None:
-    """The enumeration's (name, value) items: sorted (to compare), or as declared."""
-    dt = getattr(var, "declaredType", None)
-    items = getattr(dt, "items", None) if dt is not None else None
-    if not items:
-        return None
-    pairs = tuple((str(i.name), int(i.value)) for i in items)
+    """The enumeration's (name, value) items: sorted (to compare), or as declared
+    (`orchestrator.model_view.Variable.items`, else an fmpy variable's declared type)."""
+    pairs = getattr(var, "items", None)
+    if pairs is None:
+        dt = getattr(var, "declaredType", None)
+        items = getattr(dt, "items", None) if dt is not None else None
+        if not items:
+            return None
+        pairs = tuple((str(i.name), int(i.value)) for i in items)
     return pairs if ordered else tuple(sorted(pairs))
 
 
@@ -129,7 +132,7 @@ def widens(src: TypeInfo, dst: TypeInfo) -> bool:
 def connection_rule(src_var: Any, dst_var: Any, src_label: str, dst_label: str) -> tuple[str, str] | None:
     """(message, hint) if a connection from `src_var` to `dst_var` would lose
     information or cannot be carried; None if it is lossless. The variables are
-    fmpy ModelVariables of either FMI version (or element views of arrays)."""
+    `orchestrator.model_view.Variable`s (or fmpy ModelVariables) of either FMI version."""
     a, b = info(src_var.type), info(dst_var.type)
     for t, label in ((a, src_label), (b, dst_label)):
         if not t.carried:

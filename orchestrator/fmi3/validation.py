@@ -1,7 +1,7 @@
-"""The FMI 3.0 checks of `cfmmr validate` (called from orchestrator/validate.py's
-hooks; they report through the same located `Problem`s as the FMI 2.0 checks).
+"""The FMI 3.0 value and connection rules (`cfmmr validate` reports them as located
+`Problem`s, `Fmi3Slave` refuses a parameter by them); the variables are
+`orchestrator.model_view.Variable`s:
 
-* an FMI 3.0 FMU must be co-simulation, without clocks (`description.interface_problems`);
 * a parameter value fits its type's range (Int8 is -128..127, ...), the
   declared min/max and, for an enumeration, its items; an array takes a TOML
   array (flat, or nested row by row) of exactly its number of elements;
@@ -12,13 +12,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from .description import count, interface_problems, is_fmi3, shape_of
-from .types import TYPES, check_scalar, info
-
-
-def fmu_problems(md: Any, fmu: str) -> list[tuple[str, str | None]]:
-    """(message, hint) for each reason an FMI 3.0 FMU cannot be used."""
-    return interface_problems(md, fmu)
+from ..model_view import count, count_of, shape_of
+from .types import TYPES, check_scalar, connection_rule, info
 
 
 def _flatten(value: Any) -> list | None:
@@ -64,8 +59,6 @@ def check_value(var: Any, value: Any) -> tuple[str, str | None] | None:
 
 def connection_problem(src: Any, dst: Any, src_label: str, dst_label: str) -> tuple[str, str | None] | None:
     """(message, hint) if the connection src -> dst (either FMI version) is not allowed."""
-    from .types import connection_rule
-
     sa, sb = shape_of(src), shape_of(dst)
     if sa != sb:
         def dims(s: tuple[int, ...]) -> str:
@@ -73,14 +66,3 @@ def connection_problem(src: Any, dst: Any, src_label: str, dst_label: str) -> tu
         return (f"array size mismatch: {src_label} is {dims(sa)}, {dst_label} is {dims(sb)}",
                 "connect arrays of the same dimensions, or single elements as name[i]")
     return connection_rule(src, dst, src_label, dst_label)
-
-
-def count_of(shape: tuple[int, ...]) -> int:
-    n = 1
-    for d in shape:
-        n *= d
-    return n
-
-
-def involves_fmi3(*mds: Any) -> bool:
-    return any(md is not None and is_fmi3(md) for md in mds)
