@@ -35,6 +35,7 @@ The FMUs are read through `orchestrator.model_view` (one view for FMI 2.0 and 3.
 """
 from __future__ import annotations
 
+import fnmatch
 import math
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
