@@ -116,3 +116,17 @@ def test_the_analysis_sees_relative_function_level_and_ancestor_imports(tmp_path
 def test_no_import_cycles_among_the_package_modules():
     found = cycles(import_graph(package_modules()))
     assert not found, "import cycles:\n" + "\n".join(" -> ".join(c) for c in found)
+
+
+def test_validation_reaches_neither_the_master_nor_the_scenario_loader():
+    """`cfmmr validate`'s modules (orchestrator/validate*.py and the modelDescription view
+    they read) import no master and no scenario loader, even through function-level
+    imports: the scenario loader calls validation, never the reverse."""
+    graph = import_graph(package_modules())
+    seen, todo = set(), ["cfmmr.orchestrator.validate"]
+    while todo:
+        for module in graph[todo.pop()] - seen:
+            seen.add(module)
+            todo.append(module)
+    assert "cfmmr.orchestrator.model_view" in seen
+    assert not {m for m in seen if m == "cfmmr.orchestrator.master" or m.startswith("cfmmr.orchestrator.scenario")}

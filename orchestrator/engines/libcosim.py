@@ -79,7 +79,8 @@ _last_error = libcosim_c.last_error
 
 def refuse_fmi3(scenario: "Scenario") -> None:
     """libcosim (libcosimpy 0.0.6, FMI Library) loads FMI 1.0/2.0 only; handing it an
-    FMI 3.0 FMU crashes the process (tests/orchestrator/test_fmi3_engine.py), so refuse first.
+    FMI 3.0 FMU crashes the process, so refuse first
+    (tests/orchestrator/test_fmi3_invalid.py::test_libcosim_engine_refuses_fmi3).
     An FMU that cannot be read is reported later, with the others' problems."""
     fmi3 = []
     for name, spec in scenario.instances.items():
