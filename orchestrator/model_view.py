@@ -188,12 +188,9 @@ class ModelView:
 
     # -- the co-simulation interface ----------------------------------------------------
     @property
-    def co_simulation(self) -> Any:
-        return self.model_description.coSimulation
-
-    @property
-    def model_identifier(self) -> str | None:
-        return self.model_description.coSimulation.modelIdentifier if self.model_description.coSimulation is not None else None
+    def co_simulation(self) -> bool:
+        """Whether the FMU has a CoSimulation interface (the only one the master drives)."""
+        return self.model_description.coSimulation is not None
 
     @property
     def can_get_set_state(self) -> bool:

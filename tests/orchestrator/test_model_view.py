@@ -85,6 +85,27 @@ def test_platform_binary_folder_by_fmi_version(gain, types3):
     assert types3.platform_binary == "binaries/x86_64-linux/Types3.so"
 
 
+def _view_of_xml(tmp_path: Path, name: str) -> ModelView:
+    from fmpy import read_model_description
+
+    xml = tmp_path / f"{name}.xml"
+    xml.write_text(cfmu3.model_description(name), encoding="utf-8")
+    return view_of(read_model_description(str(xml)))
+
+
+def test_co_simulation_capabilities_and_refusals(tmp_path, types3):
+    lag = _view_of_xml(tmp_path, "Lag3")      # declares all three capabilities
+    assert lag.co_simulation and lag.can_get_set_state and lag.can_serialize_state and lag.early_return_allowed
+    assert not (types3.can_get_set_state or types3.can_serialize_state or types3.early_return_allowed)
+    assert lag.interface_problems("Lag3.fmu") == [] and lag.clocks == [] and lag.clocked == []
+    me = _view_of_xml(tmp_path, "MEOnly")
+    assert not me.co_simulation and me.other_interfaces == ["Model Exchange"]
+    assert "(Model Exchange only)" in me.interface_problems("MEOnly.fmu")[0][0]
+    clocked = _view_of_xml(tmp_path, "Clocked")
+    assert clocked.clocks == ["tick"] and clocked.clocked == ["u"]
+    assert "Clock variable(s) tick; clocked variable(s) u" in clocked.interface_problems("Clocked.fmu")[0][0]
+
+
 def _scenario(connections, outputs=None) -> Scenario:
     instances = {n: InstanceSpec(n, Path(f"{n}.fmu")) for n in ("A", "B")}
     return Scenario(name="t", source="<test>", step_size=0.1, stop_time=1.0, instances=instances,
