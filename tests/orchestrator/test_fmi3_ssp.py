@@ -1,6 +1,6 @@
-"""SSP export/import carries FMI 3.0 components (orchestrator/fmi3/ssp.py through
-orchestrator/ssp.py's hooks): the run from the exported package equals the run
-from the TOML, column by column."""
+"""SSP export/import carries FMI 3.0 components (orchestrator/ssp.py, its types and
+array elements from orchestrator/model_view.py): the run from the exported package
+equals the run from the TOML, column by column."""
 from __future__ import annotations
 
 import sys
