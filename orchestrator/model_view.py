@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import re
+import weakref
 from dataclasses import dataclass
 from functools import cached_property
 from typing import TYPE_CHECKING, Any, Mapping
@@ -304,9 +305,23 @@ class ModelView:
         return out
 
 
+#: the view of each ModelDescription still alive: validation, the outputs expansion and the
+#: parameter coercion of one scenario load read the same (cached) ModelDescriptions
+_VIEWS: "weakref.WeakKeyDictionary[Any, ModelView]" = weakref.WeakKeyDictionary()
+
+
 def view_of(md: Any) -> ModelView:
-    """The `ModelView` of an fmpy ModelDescription (a view passes through)."""
-    return md if isinstance(md, ModelView) else ModelView(md)
+    """The `ModelView` of an fmpy ModelDescription, built once per ModelDescription object
+    (a view passes through)."""
+    if isinstance(md, ModelView):
+        return md
+    try:
+        view = _VIEWS.get(md)
+    except TypeError:          # an object without weak references: not cached
+        return ModelView(md)
+    if view is None:
+        view = _VIEWS[md] = ModelView(md)
+    return view
 
 
 def feedthrough(md: Any) -> dict[str, set[str]]:
