@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import fcntl
 import hashlib
+import importlib.metadata
 import importlib.util
 import json
 import os
@@ -36,7 +37,7 @@ import zipfile
 from pathlib import Path
 
 from .modeldescription import model_description
-from .native import BuildError, PLATFORM, SHIM_SOURCE, compile_shim, pythonfmu_binary, python_config
+from .native import BuildError, PLATFORM, SHIM_SOURCE, compile_shim, pythonfmu_binary, pythonfmu_package, python_config
 from .runtime.spec import ModelSpec
 
 FORMAT = 1
@@ -70,10 +71,8 @@ def _package_files(name: str) -> list[tuple[str, Path]]:
 def shipped_files(spec: ModelSpec) -> list[tuple[str, Path]]:
     """(path under resources/, source file) of the Python code the FMU runs; the
     project's files are under cfmmr/, which build() renames to vendored_name()."""
-    import pythonfmu
-
     fmus_dir = Path(__file__).parent
-    files = [(f"pythonfmu/{p.name}", p) for p in sorted(Path(pythonfmu.__file__).parent.glob("*.py"))]
+    files = [(f"pythonfmu/{p.name}", p) for p in sorted(pythonfmu_package().glob("*.py"))]
     files.append((f"{_PROJECT}__init__.py", _package_dir(ROOT_PACKAGE) / "__init__.py"))
     files.append((f"{_PROJECT}fmus/__init__.py", fmus_dir / "__init__.py"))
     files += [(f"{_PROJECT}fmus/runtime/{p.name}", p) for p in sorted((fmus_dir / "runtime").glob("*.py"))]
@@ -162,9 +161,7 @@ def build(spec: ModelSpec, out_dir: Path, *, force: bool = False, target: Path |
         if not force and target.exists() and recorded_fingerprint(target) == fp:
             return target
         guid = "{" + str(uuid.uuid5(_NAMESPACE, fp)) + "}"
-        import pythonfmu
-
-        tool = f"cfmmr fmus.builder {FORMAT} (pythonfmu {pythonfmu.__version__})"
+        tool = f"cfmmr fmus.builder {FORMAT} (pythonfmu {importlib.metadata.version('pythonfmu')})"
         package = vendored_name(fp)
         slave_module = f"{spec.slave_module}_{fp[:16]}"
         pycfg = python_config()

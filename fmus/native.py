@@ -7,6 +7,7 @@ is not linked to libpython) and FMPy's FMI 2.0 headers.
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata
 import os
 import shutil
 import subprocess
@@ -53,10 +54,22 @@ def fmi_headers() -> Path:
     return d
 
 
-def pythonfmu_binary() -> Path:
-    import pythonfmu
+def pythonfmu_package() -> Path:
+    """The installed pythonfmu package's folder. Found through its distribution, not
+    through ``import pythonfmu``: once a Python FMU has run in this process, that
+    import can give the copy inside the FMU's extracted resources, which has no
+    binaries."""
+    try:
+        d = Path(str(importlib.metadata.distribution("pythonfmu").locate_file("pythonfmu")))
+    except importlib.metadata.PackageNotFoundError:
+        raise BuildError("pythonfmu is not installed (pip install pythonfmu)") from None
+    if not (d / "__init__.py").exists():
+        raise BuildError(f"the pythonfmu distribution has no package at {d}")
+    return d
 
-    p = Path(pythonfmu.__file__).parent / "resources" / "binaries" / PLATFORM / "libpythonfmu-export.so"
+
+def pythonfmu_binary() -> Path:
+    p = pythonfmu_package() / "resources" / "binaries" / PLATFORM / "libpythonfmu-export.so"
     if not p.exists():
         raise BuildError(f"pythonfmu has no {PLATFORM} binary at {p}")
     return p

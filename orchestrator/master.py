@@ -115,7 +115,7 @@ from typing import TYPE_CHECKING, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .fmi3.arrays import expand as expand_arrays
+from .model_view import expand_arrays
 from .master_rules import ALGORITHMS, MAX_PATTERN, AlgebraicLoopError, MasterError, step_fraction, tick_count
 from .open_slave import open_slave
 from .slave import Slave, SlaveError, SlaveTerminated
@@ -209,7 +209,7 @@ class Master:
             if isinstance(dec, bool) or not isinstance(dec, int) or dec < 1:
                 raise MasterError(f"instance {name}: decimation must be an integer >= 1, got {dec!r}")
             self.slaves[name] = given[name] if name in given else _open_fmu(name, spec)
-        # FMI 3.0 array connections/outputs -> element ones (orchestrator/fmi3/arrays.py)
+        # array connections/outputs -> element ones: one bus slot per element
         self.scenario = expand_arrays(scenario, self.slaves)
         self._check_connections()
         self.order = self._compute_order()

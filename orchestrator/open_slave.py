@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from . import slave_pool
 from .fmi2_slave import FmuSlave
-from .fmi3.description import is_fmi3
+from .model_view import view_of
 from .model_description import load_model_description
 
 if TYPE_CHECKING:
@@ -33,7 +33,7 @@ def new_slave(name: str, spec: "InstanceSpec") -> "Slave":
     """A new (not yet instantiated) slave of the class the FMU's version calls for."""
     path = Path(spec.fmu)
     md = _model_description(path)
-    if md is not None and is_fmi3(md):
+    if md is not None and view_of(md).is_fmi3:
         from .fmi3.slave import Fmi3Slave
 
         return Fmi3Slave(name, path, spec.parameters, model_description=md)
