@@ -1,5 +1,5 @@
-/* The wheel-terrain contact law of plant/contact.py, one physics step of four
- * wheels, as a CPython extension: the same operations in the same order as the
+/* The wheel-terrain contact law of plant/contact.py, one physics step of the
+ * wheels of 1 to MAX_AXLES axles (2 per axle, four for the two-axle robot), as a CPython extension: the same operations in the same order as the
  * Python reference (WheelTerrainContact._apply_python), so that both give the same
  * bits (tests/plant/test_plant_contact_native.py). Why C: the law in Python cost
  * about 25 us of a 100 us physics step (bench/RESULTS.md, "Plant: wheel-terrain contact").
@@ -7,19 +7,23 @@
  * Compile with -ffp-contract=off (setup.py): a fused multiply-add would round
  * differently from Python.
  *
- * apply(states, params, hist, last) -> 22 floats
- *   states: getLinkStates(...) of the 4 wheels (computeLinkVelocity=1): items [0]
- *           centre, [1] orientation quaternion, [6] linear, [7] angular velocity
+ * apply(states, params, hist, last) -> 9 n / 2 + n floats for n wheels
+ *   states: getLinkStates(...) of the n wheels (computeLinkVelocity=1), axle by
+ *           axle, left then right: items [0] centre, [1] orientation quaternion,
+ *           [6] linear, [7] angular velocity
  *   params: array('d') in the order of enum param below
- *   hist:   array('d', 24), per wheel the shear state j_x, j_y and the backward-Euler
+ *   hist:   array('d', 6 n), per wheel the shear state j_x, j_y and the backward-Euler
  *           history u, w_y, F_x, F_y, updated in place
- *   last:   array('d', 28), per wheel (W, z0, s, s_y, pull, F_y, T), written
- *   returns per axle (front, rear) force[3], centre[3], torque[3], then the four
+ *   last:   array('d', 7 n), per wheel (W, z0, s, s_y, pull, F_y, T), written
+ *   returns per axle (front first) force[3], centre[3], torque[3], then the n
  *   wheels' resisting torques T. */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
 #include <string.h>
+
+#define MAX_AXLES 8
+#define MAX_WHEELS (2 * MAX_AXLES)
 
 enum param {
     P_KIND,            /* 0: Bekker soil, 1: creep surface */
@@ -55,17 +59,20 @@ static int read_vec(PyObject *seq, double *out, Py_ssize_t n, const char *what)
 /* One wheel's state: centre, quaternion, linear and angular velocity. */
 typedef struct { double p[3], q[4], lin[3], ang[3]; } wheel_state;
 
-static int read_states(PyObject *states, wheel_state w[4])
+/* The wheels' states into w; their number (2 per axle, at most MAX_WHEELS), or -1. */
+static int read_states(PyObject *states, wheel_state w[MAX_WHEELS])
 {
-    PyObject *fast = PySequence_Fast(states, "states must be a sequence of 4 link states");
+    PyObject *fast = PySequence_Fast(states, "states must be a sequence of link states");
     if (fast == NULL)
         return -1;
     int rc = -1;
-    if (PySequence_Fast_GET_SIZE(fast) != 4) {
-        PyErr_SetString(PyExc_ValueError, "states must hold 4 link states");
+    const Py_ssize_t n = PySequence_Fast_GET_SIZE(fast);
+    if (n < 2 || n > MAX_WHEELS || n % 2 != 0) {
+        PyErr_Format(PyExc_ValueError, "states must hold 2 link states per axle, 2 to %d, got %zd",
+                     MAX_WHEELS, n);
         goto done;
     }
-    for (int k = 0; k < 4; k++) {
+    for (int k = 0; k < n; k++) {
         PyObject *st = PySequence_Fast_GET_ITEM(fast, k);
         PyObject *parts = PySequence_Fast(st, "a link state must be a sequence");
         if (parts == NULL)
@@ -81,7 +88,7 @@ static int read_states(PyObject *states, wheel_state w[4])
         if (!ok)
             goto done;
     }
-    rc = 0;
+    rc = (int)n;
 done:
     Py_DECREF(fast);
     return rc;
@@ -214,26 +221,27 @@ static PyObject *contact_apply(PyObject *self, PyObject *args)
     PyObject *states, *params_obj, *hist_obj, *last_obj;
     if (!PyArg_ParseTuple(args, "OOOO:apply", &states, &params_obj, &hist_obj, &last_obj))
         return NULL;
-    wheel_state w[4];
-    if (read_states(states, w) < 0)
+    wheel_state w[MAX_WHEELS];
+    const int n = read_states(states, w);
+    if (n < 0)
         return NULL;
     Py_buffer pv, hv, lv;
     if (get_buffer(params_obj, &pv, P_COUNT, 0, "params") < 0)
         return NULL;
-    if (get_buffer(hist_obj, &hv, 24, 1, "hist") < 0) {
+    if (get_buffer(hist_obj, &hv, 6 * n, 1, "hist") < 0) {
         PyBuffer_Release(&pv);
         return NULL;
     }
-    if (get_buffer(last_obj, &lv, 28, 1, "last") < 0) {
+    if (get_buffer(last_obj, &lv, 7 * n, 1, "last") < 0) {
         PyBuffer_Release(&pv);
         PyBuffer_Release(&hv);
         return NULL;
     }
     const double *P = pv.buf;
     double *hist = hv.buf, *last = lv.buf;
-    double acc[2][9] = {{0.0}};
-    double torques[4];
-    for (int k = 0; k < 4; k++)
+    double acc[MAX_AXLES][9] = {{0.0}};
+    double torques[MAX_WHEELS];
+    for (int k = 0; k < n; k++)
         wheel_law(P, &w[k], hist, last, acc[k >> 1], k, &torques[k]);
     PyBuffer_Release(&pv);
     PyBuffer_Release(&hv);
@@ -241,11 +249,11 @@ static PyObject *contact_apply(PyObject *self, PyObject *args)
 
     /* One force and one torque per axle: the wheel-centre forces moved to the axle
      * centre C; their lever arms +-(p_L - p_R) / 2 give the torque. */
-    PyObject *ret = PyTuple_New(22);
+    PyObject *ret = PyTuple_New(9 * (n / 2) + n);
     if (ret == NULL)
         return NULL;
     Py_ssize_t slot = 0;
-    for (int axle = 0; axle < 2; axle++) {
+    for (int axle = 0; axle < n / 2; axle++) {
         const double *pl = w[2 * axle].p, *pr = w[2 * axle + 1].p;
         const double *a = acc[axle];
         const double lx = 0.5 * (pl[0] - pr[0]), ly = 0.5 * (pl[1] - pr[1]), lz = 0.5 * (pl[2] - pr[2]);
@@ -258,14 +266,14 @@ static PyObject *contact_apply(PyObject *self, PyObject *args)
         for (int i = 0; i < 9; i++)
             PyTuple_SET_ITEM(ret, slot++, PyFloat_FromDouble(values[i]));
     }
-    for (int k = 0; k < 4; k++)
+    for (int k = 0; k < n; k++)
         PyTuple_SET_ITEM(ret, slot++, PyFloat_FromDouble(torques[k]));
     return ret;
 }
 
 static PyMethodDef methods[] = {
     {"apply", contact_apply, METH_VARARGS,
-     "apply(states, params, hist, last) -> per axle force, centre, torque; the 4 wheel torques"},
+     "apply(states, params, hist, last) -> per axle force, centre, torque; the wheel torques"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -1,4 +1,5 @@
-"""CfmmrPlant: the PyBullet plant of the two-axle compliant-framed robot.
+"""CfmmrPlant: the PyBullet plant of the compliant-framed robot, two axles or a chain
+of up to eight (n_axles; docs/plant.md, "N modules").
 
 Contract: docs/interfaces.md (CfmmrPlant); API shape: docs/core-api.md. Modelling
 choices and their measured reasons: docs/plant-pybullet.md.
@@ -17,6 +18,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 from ._pybullet import pb
 
+from ..components.kinematic.arc import arc_positions, check_axle_count
 from ..components.parameters import DEFAULT, Parameters, check_gauge_positions, parse_gauge_positions
 from .collision import CollisionGeometry
 from .contact import WheelTerrainContact
@@ -24,7 +26,7 @@ from . import state as plant_state
 from .gauge_errors import GaugeChain, GaugeErrors
 from .model import PlantModel, uses_soil_law
 from .motor import POLOLU_37D_50_7V2 as GEARMOTOR
-from .sensors import TWO_PI, StrainGauges, axle_motion, axle_vectors, pair_pose_values
+from .sensors import TWO_PI, StrainGauges, axle_motion, axle_vectors, pair_pose_values, wrap
 from .soil import CARPET_ROLLING_RADIUS_DEFICIT, TERRAIN_SURFACES, BekkerSoil
 from .terrain import build_terrain, terrain_by_name
 from .urdf import RobotLayout, body_width, build_urdf
@@ -44,6 +46,30 @@ _floor = math.floor      # one global load per encoder in _measure, not two
 # Geometric collision margin of docs/algorithms.md 8: same-side wheel centres < 2 r_w + 1 cm.
 _COLLISION_MARGIN = 0.01
 _STATE_VERSION = 3
+_PI = math.pi
+
+
+def input_names(n_axles: int = 2) -> tuple[str, ...]:
+    """The torque inputs of n_axles axles: axle{j}.tau_left, axle{j}.tau_right, j = 1 .. N."""
+    return tuple(f"axle{j}.tau_{s}" for j in range(1, check_axle_count(n_axles) + 1) for s in ("left", "right"))
+
+
+def strain_names(n_axles: int, n_gauges: int) -> tuple[str, ...]:
+    """strain1 .. strain<n> for two axles; seg{k}.strain{i} per frame k = 1 .. N - 1 beyond."""
+    if n_axles == 2:
+        return tuple(f"strain{i + 1}" for i in range(n_gauges))
+    return tuple(f"seg{k}.strain{i + 1}" for k in range(1, n_axles) for i in range(n_gauges))
+
+
+def _chain_keys(n_axles: int, strains: tuple[str, ...]) -> tuple[str, ...]:
+    """The outputs and diagnostics of a chain of n_axles > 2, in _measure_chain's order."""
+    axles = range(1, n_axles + 1)
+    return (tuple(f"axle{j}.theta_{s}" for j in axles for s in ("left", "right")) + strains
+            + tuple(f"axle{j}.{q}" for j in axles for q in ("x", "y", "phi"))
+            + ("x_R", "y_R", "phi_R", "off_tracking")
+            + tuple(f"axle{j}.slip_{s}" for j in axles for s in ("left", "right"))
+            + ("collision", "gamma") + tuple(f"axle{j}.psi" for j in axles)
+            + ("frame_twist", "rock_contacts", "rock_strike_steps"))
 
 
 def _wheel_centres(axles: tuple, d: float) -> list[tuple[float, float, float]]:
@@ -88,6 +114,14 @@ class CfmmrPlant:
     detected from the geometry (plant/collision.py).
     No direct feedthrough: the outputs of step() depend on inputs of earlier steps
     and of this step only through the physics.
+
+    n_axles = N in 3..8 builds a chain (docs/plant.md, "N modules"): axles 1 (front)
+    .. N (rear), frame k joining axle k + 1 to axle k, each frame the two-axle one
+    with its 5 gauges; inputs axle{j}.tau_{left,right} (input_names), outputs per
+    axle j the encoders, pose, slips and psi_j, per frame k seg{k}.strain1..,
+    R = (C_1 + C_N) / 2 with phi_R the circular mean of phi_1 and phi_N (the arc's
+    chord heading), gamma the heading of C_N -> C_1, and collision also between
+    modules that are not neighbours. n_axles = 2 is the two-axle plant, bit for bit.
     """
 
     def __init__(self, terrain: str = "carpet", seed: int = 0,
@@ -107,8 +141,11 @@ class CfmmrPlant:
                  strain_offset: float = GaugeErrors.offset,
                  strain_drift: float = GaugeErrors.drift,
                  frame_thickness_error: float = GaugeErrors.frame,
-                 carpet_rolling_radius_deficit: float = CARPET_ROLLING_RADIUS_DEFICIT) -> None:
+                 carpet_rolling_radius_deficit: float = CARPET_ROLLING_RADIUS_DEFICIT,
+                 n_axles: int = 2) -> None:
         self._client = -1
+        self.n_axles = check_axle_count(n_axles)
+        self.input_names = input_names(self.n_axles)
         if contact is not None:   # the FMU's `contact` parameter: PlantModel.contact
             import dataclasses
 
@@ -146,7 +183,7 @@ class CfmmrPlant:
             model = replace(model, n_segments=n_segments)
         self.model = model
         self.parameters = parameters
-        self.layout: RobotLayout = build_urdf(parameters, model)
+        self.layout: RobotLayout = build_urdf(parameters, model, self.n_axles)
         g = parameters.geometry
         self._r_w, self._d = g.wheel_radius, g.half_axle_length
         # The wheel-terrain law (None: PyBullet's rigid Coulomb contact).
@@ -166,16 +203,20 @@ class CfmmrPlant:
             g.wheel_radius, (g.body_length / 2.0, body_width(parameters) / 2.0, g.body_height / 2.0),
             g.ground_clearance + g.body_height / 2.0 - g.wheel_radius, _COLLISION_MARGIN)
         self._clear_distance_sq = self._geometry.clear_distance(self._d) ** 2
+        self._apart_distance_sq = self._geometry.apart_distance(self._d) ** 2
         self._gauges = StrainGauges(model.n_segments, parameters.frame.thickness,
                                     g.frame_length, self.gauge_positions)
-        self._strain_names = tuple(f"strain{j + 1}" for j in range(len(self.gauge_positions)))
+        self._strain_names = strain_names(self.n_axles, len(self.gauge_positions))
         # The keys of _measure's dict in their order: outputs, then diagnostics.
         self._out_template: dict[str, float | bool] = dict.fromkeys(
-            _WHEEL_OUT + self._strain_names + _POSE_OUT + _SLIP_OUT + ("collision",) + _PAIR_DIAG, 0.0)
+            _WHEEL_OUT + self._strain_names + _POSE_OUT + _SLIP_OUT + ("collision",) + _PAIR_DIAG
+            if self.n_axles == 2 else _chain_keys(self.n_axles, self._strain_names), 0.0)
         fd, self._urdf_path = tempfile.mkstemp(prefix="cfmmr_", suffix=".urdf")
         with os.fdopen(fd, "w") as f:
             f.write(self.layout.urdf)
         self._client = pb.connect(pb.DIRECT)
+        if self.n_axles != 2:
+            self._measure = self._measure_chain     # the two-axle _measure stays as it is
         self._pd_plugin = -1
         if model.springs == "pd_plugin":
             self._pd_plugin = pb.loadPlugin("pdControlPlugin", physicsClientId=self._client)
@@ -210,27 +251,40 @@ class CfmmrPlant:
         pb.setPhysicsEngineParameter(fixedTimeStep=1.0 / self.physics_rate, numSubSteps=0,
                                      deterministicOverlappingPairs=1, physicsClientId=c)
         pb.setGravity(0.0, 0.0, -self.model.gravity, physicsClientId=c)
-        streams = np.random.SeedSequence(self.seed).spawn(4)
+        n_axles = self.n_axles
+        # Streams 0-3 as for two axles; a chain's frames 2 .. N - 1 draw their gauge
+        # errors from streams 4 .. N + 1 (spawn's first children do not depend on
+        # how many are spawned).
+        streams = np.random.SeedSequence(self.seed).spawn(4 + n_axles - 2)
         rock_rng = np.random.Generator(np.random.PCG64(streams[0]))
         self._noise_rng = np.random.Generator(np.random.PCG64(streams[1]))
-        self._enc_phase = tuple(float(u) for u in
-                                np.random.Generator(np.random.PCG64(streams[2])).uniform(0.0, 1.0, 4))
+        self._enc_phase = tuple(float(u) for u in np.random.Generator(np.random.PCG64(streams[2])).uniform(
+            0.0, 1.0, 2 * n_axles))
         # Effective rolling radius r_e of a hard wheel pressed into the carpet's pile
         # (rigid contact only; the soil law has its own skid): odometry assumes r_w,
         # so the encoders count r_w / r_e times the turns of a wheel rolling r_w.
         r_e = self._r_w - (self.carpet_rolling_radius_deficit
                            if self.terrain.name == "carpet" and self.surface is None else 0.0)
         self._enc_counts = self.encoder_cpr * (self._r_w / r_e) if r_e != self._r_w else self.encoder_cpr
-        self._chain = GaugeChain(self.gauge_errors, len(self.gauge_positions),
-                                 np.random.Generator(np.random.PCG64(streams[3])), 1.0 / self.control_rate)
+        # One gauge chain per frame: each frame is its own strip with its own gauges.
+        self._chains = [GaugeChain(self.gauge_errors, len(self.gauge_positions),
+                                   np.random.Generator(np.random.PCG64(streams[3 if k == 0 else 3 + k])),
+                                   1.0 / self.control_rate) for k in range(n_axles - 1)]
+        self._chain = self._chains[0]
 
         self._build_pose = (self.x0, self.y0, self.phi0)
         L = self.parameters.geometry.frame_length
         cphi, sphi = math.cos(self.phi0), math.sin(self.phi0)
-        c2 = (self.x0 - 0.5 * L * cphi, self.y0 - 0.5 * L * sphi)
-        c1 = (self.x0 + 0.5 * L * cphi, self.y0 + 0.5 * L * sphi)
+        if n_axles == 2:
+            c2 = (self.x0 - 0.5 * L * cphi, self.y0 - 0.5 * L * sphi)
+            c1 = (self.x0 + 0.5 * L * cphi, self.y0 + 0.5 * L * sphi)
+            centres = (c1, c2)
+        else:
+            # Axle j at sigma_j = ((N + 1)/2 - j) L from R along the heading, frame straight.
+            centres = tuple((self.x0 + sg * cphi, self.y0 + sg * sphi) for sg in arc_positions(n_axles, L))
+            c2 = centres[-1]          # the rear axle: the base
         keepout = [(cx + s * -self._d * sphi, cy + s * self._d * cphi)
-                   for cx, cy in (c1, c2) for s in (1.0, -1.0)]
+                   for cx, cy in centres for s in (1.0, -1.0)]
         self.ground = build_terrain(c, self.terrain, rock_rng, keepout,
                                     self.model.rock_keepout + self._r_w)
         self._plane, self._rock_body = self.ground.plane, self.ground.rock_body
@@ -255,12 +309,12 @@ class CfmmrPlant:
             m_eff = min(1.0 / (1.0 / p.inertia.axle_mass(i) + self._d ** 2 / p.inertia.axle_inertia(i))
                         for i in (1, 2))
             self._contact = WheelTerrainContact(
-                c, self._body, self._plane, self.surface, self._wheel_links, (self._front, -1),
+                c, self._body, self._plane, self.surface, self._wheel_links, tuple(self._axle_links),
                 self._r_w, p.geometry.wheel_width, p.inertia.J_w, m_eff, 1.0 / self.physics_rate,
                 robot_mass=self._robot_mass(), slip_sinkage=self.model.slip_sinkage)
 
         self._ticks = 0
-        self._tau = [0.0, 0.0, 0.0, 0.0]
+        self._tau = [0.0] * (2 * n_axles)
         self._external: dict[int, tuple[float, float, float]] = {}
         self._collision = False
         self._rock_strike_steps = 0
@@ -287,6 +341,8 @@ class CfmmrPlant:
         self._k = [fj.stiffness for fj in lay.frame_joints]
         self._c = [self.model.spring_damping * k for k in self._k]
         self._front = link_by_name[lay.front_axle_link]
+        # Axle j's link, j = 1 .. N (the rear axle is the base, -1).
+        self._axle_links = [link_by_name[n] for n in lay.axle_links] + [-1]
         self._sensed_idx = self._wheel_idx + self._frame_idx
         # The bending and the twist angles among getJointStates(self._sensed_idx).
         n_wheels = len(self._wheel_idx)
@@ -294,11 +350,21 @@ class CfmmrPlant:
         self._twist_of = _picker([n_wheels + i for i in self._twist_pos])
         wl = [link_by_name[n] for n in lay.wheel_links]
         self._wheel_links = wl
-        # Collision pairs: a wheel of one axle with the other axle or its wheels.
-        front_set, rear_set = {self._front, wl[0], wl[1]}, {-1, wl[2], wl[3]}
-        self._collision_pairs = {(a, b) for a in front_set for b in rear_set
-                                 if not (a == self._front and b == -1)}
+        # Collision pairs: a wheel of one axle with the other axle or its wheels
+        # (chain: any two modules; two neighbours' bodies are not a pair, as for two axles).
+        modules = [{a, wl[2 * j], wl[2 * j + 1]} for j, a in enumerate(self._axle_links)]
+        self._collision_pairs = set()
+        for i in range(len(modules)):
+            for j in range(i + 1, len(modules)):
+                ai, aj = self._axle_links[i], self._axle_links[j]
+                self._collision_pairs |= {(a, b) for a in modules[i] for b in modules[j]
+                                          if not (j == i + 1 and a == ai and b == aj)}
         self._collision_pairs |= {(b, a) for a, b in self._collision_pairs}
+        # A chain's bending angles per frame among getJointStates(self._sensed_idx).
+        offset, self._frame_bends = n_wheels, []
+        for frame in lay.frames:
+            self._frame_bends.append(_picker([offset + i for i, fj in enumerate(frame) if fj.kind == "bend"]))
+            offset += len(frame)
 
     def _configure_dynamics(self) -> None:
         c, body, m = self._client, self._body, self.model
@@ -348,12 +414,12 @@ class CfmmrPlant:
     def set_axle_torque(self, axle: int, torque: tuple[float, float, float]) -> None:
         """Hold an external torque (world frame) [N.m] on axle i's body at every
         physics step: a disturbance / calibration hook, not part of the FMU contract."""
-        if axle not in (1, 2) or isinstance(axle, bool):
-            raise ValueError(f"axle must be 1 or 2, got {axle!r}")
+        if isinstance(axle, bool) or axle not in range(1, self.n_axles + 1):
+            raise ValueError(f"axle must be one of 1 .. {self.n_axles}, got {axle!r}")
         vec = tuple(_check_real(f"torque[{k}]", v) for k, v in enumerate(torque))
         if len(vec) != 3:
             raise ValueError(f"torque must have 3 components, got {torque!r}")
-        link = self._front if axle == 1 else -1
+        link = self._axle_links[int(axle) - 1]
         if any(vec):
             self._external[link] = vec
         else:
@@ -371,11 +437,12 @@ class CfmmrPlant:
         """Advance by dt with the wheel torques held; return the outputs at t + dt."""
         n = self._substeps(dt)
         tau = list(self._tau)
+        names = self.input_names
         for name, value in inputs.items():
             try:
-                k = INPUTS.index(name)
+                k = names.index(name)
             except ValueError:
-                raise ValueError(f"unknown input {name!r}; inputs are {INPUTS}") from None
+                raise ValueError(f"unknown input {name!r}; inputs are {names}") from None
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"input {name} is {value!r}")
             tau[k] = float(value)
@@ -514,11 +581,105 @@ class CfmmrPlant:
         out["rock_strike_steps"] = float(self._rock_strike_steps)
         return out
 
+    def _measure_chain(self) -> dict[str, float | bool]:
+        """The outputs now of a chain of N > 2 axles: the two-axle _measure's sensor
+        models per axle and per frame, in loops, R and gamma from the end axles C_1
+        and C_N, and the collision test of every pair of modules (neighbours: the
+        two-axle test; others: any touch, plant/collision.py touches)."""
+        c, body, d, r_w = self._client, self._body, self._d, self._r_w
+        n = self.n_axles
+        links = self._axle_links[:-1]
+        poses = [(ls[4], ls[5], ls[6], ls[7]) for ls in pb.getLinkStates(body, links, 1, 1, c)]
+        p_n, q_n = pb.getBasePositionAndOrientation(body, c)
+        v_n, w_n = pb.getBaseVelocity(body, c)
+        poses.append((p_n, q_n, v_n, w_n))
+        columns = zip(*pb.getJointStates(body, self._sensed_idx, c))
+        q, qdot = next(columns), next(columns)       # joint positions, rates
+        motion = [axle_motion(qa, d, va, wa, r_w, qdot[2 * j], qdot[2 * j + 1])
+                  for j, (pa, qa, va, wa) in enumerate(poses)]
+        p1, pn = poses[0][0], poses[-1][0]
+        x_R, y_R, phi_R, gamma, off_tracking, _, _ = pair_pose_values(
+            p1[0], p1[1], motion[0][0], pn[0], pn[1], motion[-1][0])
+
+        out = self._out_template.copy()
+        cpr, phase = self._enc_counts, self._enc_phase
+        pitch = TWO_PI / self.encoder_cpr
+        for j in range(n):
+            for side, k in (("left", 2 * j), ("right", 2 * j + 1)):
+                out[f"axle{j + 1}.theta_{side}"] = pitch * _floor(q[k] * cpr / TWO_PI + phase[k])
+        n_gauges = len(self.gauge_positions)
+        noise = (self._noise_rng.standard_normal((n - 1) * n_gauges).tolist() if self.strain_noise > 0
+                 else None)
+        strains: list[float] = []
+        for k, (bends, chain) in enumerate(zip(self._frame_bends, self._chains)):
+            if noise is not None:
+                frame = self._gauges.noisy_strains(bends(q), self.strain_noise,
+                                                   noise[k * n_gauges:(k + 1) * n_gauges])
+            else:
+                frame = self._gauges.strains(bends(q))
+            strains += chain.apply(frame) if chain.active else frame
+        out.update(zip(self._strain_names, strains))
+        for j, ((pa, _, _, _), (phi, slip_l, slip_r, _, _)) in enumerate(zip(poses, motion)):
+            a = f"axle{j + 1}."
+            out[a + "x"], out[a + "y"], out[a + "phi"] = pa[0], pa[1], phi
+            out[a + "slip_left"], out[a + "slip_right"] = slip_l, slip_r
+            psi = phi - phi_R
+            out[a + "psi"] = psi if -_PI < psi <= _PI else wrap(psi)
+        out["x_R"], out["y_R"], out["phi_R"], out["off_tracking"] = x_R, y_R, phi_R, off_tracking
+
+        if not self._collision:
+            self._collision = self._chain_collides(poses, motion)
+            if not self._collision and self.model.self_collision:
+                pairs = self._collision_pairs
+                for cp in pb.getContactPoints(body, body, -2, -2, c):
+                    if (cp[3], cp[4]) in pairs:
+                        self._collision = True
+                        break
+        rock_contacts = 0
+        if self._rock_body is not None:
+            rock_contacts = len(pb.getContactPoints(body, self._rock_body, -2, -2, c))
+            if rock_contacts:
+                self._rock_strike_steps += 1
+        out["collision"] = self._collision
+        out["gamma"] = gamma
+        out["frame_twist"] = sum(self._twist_of(q))
+        out["rock_contacts"] = float(rock_contacts)
+        out["rock_strike_steps"] = float(self._rock_strike_steps)
+        return out
+
+    def _chain_collides(self, poses: list, motion: list) -> bool:
+        """Whether any two modules of the chain touch now: neighbours by the two-axle
+        test (plant/collision.py collides), the others by touches; pairs whose axle
+        origins are provably apart are skipped (clear_distance, apart_distance)."""
+        geometry = self._geometry
+        centres = [[(pa[0] + rx, pa[1] + ry, pa[2] + rz) for rx, ry, rz in (m[3], m[4])]
+                   for (pa, _, _, _), m in zip(poses, motion)]
+        n = len(poses)
+        for i in range(n - 1):
+            pi, qi = poses[i][0], poses[i][1]
+            for j in range(i + 1, n):
+                pj, qj = poses[j][0], poses[j][1]
+                dx, dy, dz = pi[0] - pj[0], pi[1] - pj[1], pi[2] - pj[2]
+                dist_sq = dx * dx + dy * dy + dz * dz
+                if j == i + 1:
+                    if not dist_sq > self._clear_distance_sq and geometry.collides(
+                            centres[i] + centres[j], (pi, qi), (pj, qj)):
+                        return True
+                elif not dist_sq > self._apart_distance_sq and geometry.touches(
+                        centres[i], (pi, qi), centres[j], (pj, qj)):
+                    return True
+        return False
+
     def wheel_gaps(self) -> tuple[float, float, float]:
         """Signed distances [m] of the collision geometry now (plant/collision.py):
-        same-side wheels, cross wheels, a wheel to the other axle's box."""
+        same-side wheels, cross wheels, a wheel to the other axle's box (of axles 1
+        and 2, in a chain too)."""
         c, body = self._client, self._body
-        p2, q2 = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+        if self.n_axles == 2:
+            p2, q2 = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+        else:
+            p2, q2 = pb.getLinkState(body, self._axle_links[1], computeForwardKinematics=1,
+                                     physicsClientId=c)[4:6]
         ls = pb.getLinkState(body, self._front, computeForwardKinematics=1, physicsClientId=c)
         axles = ((ls[4], ls[5]), (p2, q2))
         return self._geometry.gaps(_wheel_centres(axles, self._d), *axles)
@@ -536,8 +697,9 @@ class CfmmrPlant:
     # ------------------------------------------------------------------ state
     def _config_key(self) -> tuple:
         # Rocks and bumps follow from the seed and the spawn pose they keep clear of.
-        return (self.terrain.name, self.seed, self.model, self.physics_rate, self.parameters,
-                self._build_pose, self.surface, self.gauge_errors, self.carpet_rolling_radius_deficit)
+        key = (self.terrain.name, self.seed, self.model, self.physics_rate, self.parameters,
+               self._build_pose, self.surface, self.gauge_errors, self.carpet_rolling_radius_deficit)
+        return key if self.n_axles == 2 else key + (self.n_axles,)
 
     def get_state(self) -> bytes:
         """Snapshot as plain data (plant/state.py, no pickle): the Bullet world
@@ -560,6 +722,7 @@ class CfmmrPlant:
             "collision": self._collision, "rock_strike_steps": self._rock_strike_steps,
             "x0": [self.x0, self.y0, self.phi0], "outputs": dict(self._outputs),
             "contact": contact, "gauge_chain": self._chain.get_state(),
+            **({} if self.n_axles == 2 else {"gauge_chains": [ch.get_state() for ch in self._chains]}),
         }, world)
 
     def set_state(self, state: bytes) -> None:
@@ -588,6 +751,8 @@ class CfmmrPlant:
         if self._contact is not None:
             self._contact.set_state(s["contact"])
         self._chain.set_state(s["gauge_chain"])
+        for chain, chain_state in zip(self._chains[1:], s.get("gauge_chains", [])[1:]):
+            chain.set_state(chain_state)
 
     # ------------------------------------------------------------------ lifetime
     def close(self) -> None:

@@ -9,8 +9,14 @@ collision is, in signed distances (negative = penetration):
   metrics' margin (docs/algorithms.md 8: centres closer than 2 r_w + 1 cm);
 * the cross pairs of wheels, and a wheel against the other axle's box: gap < 0.
 
+A chain of N > 2 modules (plant/cfmmr_plant.py n_axles) applies that test to every
+pair of neighbours and, to modules that are not neighbours, `touches`: any wheel of
+one touching a wheel or the box of the other (gap < 0), or the two boxes
+overlapping (separating-axis test).
+
 tests/plant/test_plant_collision.py checks these distances against PyBullet's
-getClosestPoints on forced poses.
+getClosestPoints on forced poses; tests/plant/test_plant_chain.py checks touches on
+hand-built configurations.
 """
 from __future__ import annotations
 
@@ -84,6 +90,58 @@ class CollisionGeometry:
         wheels = 2.0 * wheel_offset + 2.0 * self.wheel_radius + max(self.same_side_margin, 0.0)
         box = wheel_offset + self.wheel_radius + abs(self.box_z) + math.sqrt(hx * hx + hy * hy + hz * hz)
         return max(wheels, box) + _CLEAR_SLACK
+
+    def apart_distance(self, wheel_offset: float) -> float:
+        """Distance [m] between two axle origins beyond which touches() is False:
+        clear_distance's bounds without the same-side margin, and two boxes, each
+        within |box_z| + |h| of its axle origin, cannot overlap beyond twice that."""
+        hx, hy, hz = self.half_extents
+        reach = abs(self.box_z) + math.sqrt(hx * hx + hy * hy + hz * hz)
+        wheels = 2.0 * wheel_offset + 2.0 * self.wheel_radius
+        box = wheel_offset + self.wheel_radius + reach
+        return max(wheels, box, 2.0 * reach) + _CLEAR_SLACK
+
+    def boxes_overlap(self, axle_a: tuple[Vec, Quat], axle_b: tuple[Vec, Quat]) -> bool:
+        """Whether the boxes of two axles overlap (touching counts): the
+        separating-axis test of two oriented boxes, 15 candidate axes (3 faces of
+        each, 9 edge-edge cross products)."""
+        h = self.half_extents
+        boxes = []
+        for pos, quat in (axle_a, axle_b):
+            bx, by, bz = rotate(quat, (0.0, 0.0, self.box_z))
+            axes = (rotate(quat, (1.0, 0.0, 0.0)), rotate(quat, (0.0, 1.0, 0.0)), rotate(quat, (0.0, 0.0, 1.0)))
+            boxes.append(((pos[0] + bx, pos[1] + by, pos[2] + bz), axes))
+        (ca, ua), (cb, ub) = boxes
+        t = (cb[0] - ca[0], cb[1] - ca[1], cb[2] - ca[2])
+
+        def dot(u: Vec, v: Vec) -> float:
+            return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+
+        candidates = list(ua) + list(ub)
+        for u in ua:
+            for v in ub:
+                cross = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+                if dot(cross, cross) > 1e-12:        # parallel edges: covered by the face axes
+                    candidates.append(cross)
+        for axis in candidates:
+            ra = sum(hk * abs(dot(u, axis)) for hk, u in zip(h, ua))
+            rb = sum(hk * abs(dot(u, axis)) for hk, u in zip(h, ub))
+            if abs(dot(t, axis)) > ra + rb:
+                return False
+        return True
+
+    def touches(self, centres_a: list[Vec], axle_a: tuple[Vec, Quat], centres_b: list[Vec],
+                axle_b: tuple[Vec, Quat]) -> bool:
+        """Whether two modules that are not neighbours touch: a wheel sphere of one
+        on a wheel sphere or the box of the other, or the boxes overlapping.
+        centres_*: the module's left and right wheel centres."""
+        two_r = 2.0 * self.wheel_radius
+        if any(math.dist(ca, cb) < two_r for ca in centres_a for cb in centres_b):
+            return True
+        if any(self.sphere_box_gap(ca, *axle_b) < 0.0 for ca in centres_a) \
+                or any(self.sphere_box_gap(cb, *axle_a) < 0.0 for cb in centres_b):
+            return True
+        return self.boxes_overlap(axle_a, axle_b)
 
     def collides(self, centres: list[Vec], axle1: tuple[Vec, Quat], axle2: tuple[Vec, Quat]) -> bool:
         same, cross, body = self.gaps(centres, axle1, axle2)

@@ -74,16 +74,21 @@ _STANDARD_GRAVITY = 9.81
 
 
 class WheelTerrainContact:
-    """Applies the contact law of `surface` to the four wheels of one plant."""
+    """Applies the contact law of `surface` to the wheels of one plant: two per axle,
+    axle by axle in the order of axle_links (front first; -1 is the base)."""
 
     def __init__(self, client: int, body: int, ground: int, surface: BekkerSoil | CreepSurface,
-                 wheel_links: list[int], axle_links: tuple[int, int], radius: float, width: float,
+                 wheel_links: list[int], axle_links: tuple[int, ...], radius: float, width: float,
                  spin_inertia: float, effective_mass: float, timestep: float, robot_mass: float,
                  slip_speed_floor: float = SLIP_SPEED_FLOOR, slip_sinkage: bool = True) -> None:
         self.client, self.body, self.ground = client, body, ground
         self.surface = surface
         self.wheel_links = list(wheel_links)
-        self.axle_links = axle_links            # (front axle link, rear = base -1)
+        self.axle_links = tuple(axle_links)     # (front axle link, ..., rear = base -1)
+        if len(self.wheel_links) != 2 * len(self.axle_links) or not 1 <= len(self.axle_links) <= 8:
+            raise ValueError(f"{len(self.wheel_links)} wheel links for {len(self.axle_links)} axles: "
+                             "two wheels per axle, 1 to 8 axles")
+        self.n_wheels = len(self.wheel_links)
         self.radius, self.width = radius, width
         self.v0 = slip_speed_floor
         self.slip_sinkage = bool(slip_sinkage)
@@ -94,9 +99,9 @@ class WheelTerrainContact:
         self.k_x = radius * radius / spin_inertia + 1.0 / effective_mass
         self.k_y = 1.0 / effective_mass
         self._wheel_soil = WheelSoil.of(surface, radius, width) if isinstance(surface, BekkerSoil) else None
-        # Normal damper: critical for a quarter of the robot on the spring linearised
-        # at the static quarter load.
-        static_load, share = self.max_load / 4.0, robot_mass / 4.0
+        # Normal damper: critical for one wheel's share of the robot (a quarter for
+        # two axles) on the spring linearised at that static load.
+        static_load, share = self.max_load / self.n_wheels, robot_mass / self.n_wheels
         if self._wheel_soil is not None:
             ws = self._wheel_soil
             stiffness = static_load / (ws.exponent * (ws.load_gain * static_load) ** ws.exponent)
@@ -129,14 +134,14 @@ class WheelTerrainContact:
     def reset(self) -> None:
         # Per wheel: the shear displacement state (j_x, j_y) and the backward-Euler
         # history u_{n-1}, w_y,{n-1}, F_x,{n-1}, F_y,{n-1}.
-        self._history = array("d", bytes(24 * 8))
+        self._history = array("d", bytes(6 * self.n_wheels * 8))
         # Last step per wheel: (W, z0, s, s_y, drawbar pull, lateral force, resisting torque).
-        self._last = array("d", bytes(28 * 8))
+        self._last = array("d", bytes(7 * self.n_wheels * 8))
 
     @property
     def last(self) -> list[tuple[float, ...]]:
         """Per wheel (W, z0, s, s_y, drawbar pull, lateral force, resisting torque)."""
-        return [tuple(self._last[7 * k:7 * k + 7]) for k in range(4)]
+        return [tuple(self._last[7 * k:7 * k + 7]) for k in range(self.n_wheels)]
 
     def get_state(self) -> tuple:
         return (tuple(self._history), tuple(self._last))
@@ -147,7 +152,7 @@ class WheelTerrainContact:
 
     def apply(self, external: dict[int, tuple[float, float, float]]) -> tuple[float, ...]:
         """Apply this step's ground forces (plus the held external axle torques) and
-        return the four wheels' resisting torques T [N.m] (the caller subtracts them
+        return the wheels' resisting torques T [N.m] (the caller subtracts them
         from the motor torques, so they act about the wheel spin axes)."""
         c, body = self.client, self.body
         # Positional PyBullet arguments: keyword parsing is a measurable share of
@@ -158,27 +163,25 @@ class WheelTerrainContact:
             out = _native.apply(states, self._params, self._history, self._last)
         else:
             out = self._apply_python(states)
-        front, rear = self.axle_links
-        t1, t2 = out[6:9], out[15:18]
-        if external:
-            extra = external.get(front)
-            if extra is not None:
-                t1 = (t1[0] + extra[0], t1[1] + extra[1], t1[2] + extra[2])
-            extra = external.get(rear)
-            if extra is not None:
-                t2 = (t2[0] + extra[0], t2[1] + extra[1], t2[2] + extra[2])
         # applyExternalForce(body, link, force, position, flags, physicsClientId),
-        # applyExternalTorque(body, link, torque, flags, physicsClientId).
-        pb.applyExternalForce(body, front, out[0:3], out[3:6], _WORLD, c)
-        pb.applyExternalTorque(body, front, t1, _WORLD, c)
-        pb.applyExternalForce(body, rear, out[9:12], out[12:15], _WORLD, c)
-        pb.applyExternalTorque(body, rear, t2, _WORLD, c)
-        return out[18:22]
+        # applyExternalTorque(body, link, torque, flags, physicsClientId); axle by
+        # axle, front first.
+        i = 0
+        for link in self.axle_links:
+            t = out[i + 6:i + 9]
+            if external:
+                extra = external.get(link)
+                if extra is not None:
+                    t = (t[0] + extra[0], t[1] + extra[1], t[2] + extra[2])
+            pb.applyExternalForce(body, link, out[i:i + 3], out[i + 3:i + 6], _WORLD, c)
+            pb.applyExternalTorque(body, link, t, _WORLD, c)
+            i += 9
+        return out[i:]
 
     def _apply_python(self, states: list) -> tuple[float, ...]:
         """The law in Python, the reference of plant/_contact.c (same operations in the
         same order, so the same bits): per axle force, centre and torque, then the
-        four wheels' resisting torques."""
+        wheels' resisting torques."""
         sqrt, exp, tanh = math.sqrt, math.exp, math.tanh
         r, v0, h = self.radius, self.v0, self.h
         hk_x, hk_y = self.h * self.k_x, self.h * self.k_y
@@ -197,11 +200,12 @@ class WheelTerrainContact:
         c_n = self.normal_damping
         hist, last = self._history, self._last
         w_max = self.max_load
-        torques = [0.0, 0.0, 0.0, 0.0]
+        n_wheels = self.n_wheels
+        torques = [0.0] * n_wheels
         # Per axle: sum of the wheel forces, their left-right difference (times the
         # half lever) and the torque sums, accumulated wheel by wheel.
-        acc = [[0.0] * 9, [0.0] * 9]
-        for k in range(4):
+        acc = [[0.0] * 9 for _ in range(n_wheels // 2)]
+        for k in range(n_wheels):
             st = states[k]
             qx, qy, qz, qw = st[1]
             # The wheel's spin axis (its body y axis) and the horizontal heading frame.
@@ -307,7 +311,7 @@ class WheelTerrainContact:
         # the spin axis cancels the reaction the axle would get from the resisting
         # torque being applied through the wheel joint.
         out: list[float] = []
-        for axle in range(2):
+        for axle in range(n_wheels // 2):
             pl, pr = states[2 * axle][0], states[2 * axle + 1][0]
             a = acc[axle]
             lx, ly, lz = 0.5 * (pl[0] - pr[0]), 0.5 * (pl[1] - pr[1]), 0.5 * (pl[2] - pr[2])

@@ -3,7 +3,10 @@
 Tree: rear axle (base, C2) -> 2 wheels, and the compliant frame as N rigid segments
 with bending joints (z) at the N + 1 nodes and an optional torsion joint (x) at
 s = L/2, ending in the front axle (C1) -> 2 wheels. The ground contacts close the
-loop, so the tree itself has none.
+loop, so the tree itself has none. A chain of n_axles modules repeats it from the
+rear: axle n (base) -> frame n - 1 -> axle n - 1 -> ... -> frame 1 -> axle 1, frame
+k joining axle k + 1 (its rear clamp) to axle k (its front clamp); for two axles
+the text is the two-axle tree's, name for name.
 
 Stiffness of the inscribed-chord lumped frame (docs/plant-pybullet.md 2): k = EI / dL at the
 inner nodes and 2 EI / dL at the two clamps, so the series compliance is exactly
@@ -16,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..components.parameters import Parameters
+from ..components.roles import role_of_axle, two_axle_index
 from .model import PlantModel
 
 # A massless link would make PyBullet drop the joint; this one only separates a
@@ -39,11 +43,15 @@ class RobotLayout:
     """What the plant needs to know about the generated tree."""
 
     urdf: str
-    frame_joints: tuple[FrameJoint, ...]
-    wheel_joints: tuple[str, str, str, str]   # axle1 left, axle1 right, axle2 left, axle2 right
+    frame_joints: tuple[FrameJoint, ...]      # every frame's, frame 1 first, each rear -> front
+    wheel_joints: tuple[str, ...]             # axle1 left, axle1 right, axle2 left, ... (front first)
     front_axle_link: str
-    wheel_links: tuple[str, str, str, str]
+    wheel_links: tuple[str, ...]
     segment_length: float                     # dL = L / N [m]
+    # per frame k = 1 .. n_axles - 1, its joints rear -> front; the axle links
+    # axle1 .. axle(n-1) (the rear axle is the base)
+    frames: tuple[tuple[FrameJoint, ...], ...] = ()
+    axle_links: tuple[str, ...] = ()
 
 
 def _inertia(ixx: float, iyy: float, izz: float) -> str:
@@ -109,8 +117,9 @@ def frame_joints(p: Parameters, model: PlantModel) -> tuple[FrameJoint, ...]:
     return tuple(joints)
 
 
-def build_urdf(p: Parameters, model: PlantModel) -> RobotLayout:
-    """Generate the URDF text, one element per line (pitfall 3)."""
+def build_urdf(p: Parameters, model: PlantModel, n_axles: int = 2) -> RobotLayout:
+    """Generate the URDF text, one element per line (pitfall 3), of n_axles modules
+    (axle j's body takes the two-axle module its role maps to, components/roles.py)."""
     g, fr = p.geometry, p.frame
     r_w, d = g.wheel_radius, g.half_axle_length
     # Axle body box centre relative to C_i, which sits at wheel-axis height.
@@ -119,7 +128,7 @@ def build_urdf(p: Parameters, model: PlantModel) -> RobotLayout:
     lines = ['<?xml version="1.0"?>', '<robot name="cfmmr">']
 
     def axle_link(name: str, axle: int) -> None:
-        mass, ixx, iyy, izz = axle_body_inertia(p, axle)
+        mass, ixx, iyy, izz = axle_body_inertia(p, two_axle_index(role_of_axle(axle, n_axles)))
         box = f'<box size="{g.body_length!r} {width!r} {g.body_height!r}"/>'
         lines.extend([
             f'<link name="{name}">',
@@ -171,61 +180,71 @@ def build_urdf(p: Parameters, model: PlantModel) -> RobotLayout:
         ])
         return joint, link
 
-    axle_link("axle2", 2)
-    rear = [wheel("axle2", "left", d), wheel("axle2", "right", -d)]
+    axle_link(f"axle{n_axles}", n_axles)
+    wheels = {n_axles: [wheel(f"axle{n_axles}", "left", d), wheel(f"axle{n_axles}", "right", -d)]}
 
     joints = frame_joints(p, model)
     n = model.n_segments
     dl = g.frame_length / n
     seg_mass_per_m = fr.density * fr.height * fr.thickness
-    parent, parent_s = "axle2", 0.0
-    for index, fj in enumerate(joints):
-        last = index == len(joints) - 1
-        next_s = None if last else joints[index + 1].s
-        if last:
-            child = "axle1"
-        else:
-            child = f"seg_{fj.name}"
-        lines.extend([
-            f'<joint name="{fj.name}" type="continuous">',
-            f'<parent link="{parent}"/>',
-            f'<child link="{child}"/>',
-            f'<origin xyz="{fj.s - parent_s!r} 0 0" rpy="0 0 0"/>',
-            '<axis xyz="0 0 1"/>' if fj.kind == "bend" else '<axis xyz="1 0 0"/>',
-            '<dynamics damping="0" friction="0"/>',
-            '</joint>',
-        ])
-        if last:
-            axle_link("axle1", 1)
-        else:
-            span = next_s - fj.s
-            if span <= 1e-12 * g.frame_length:
-                mass, ixx, iyy, izz, cx = _TINY_MASS, _TINY_INERTIA, _TINY_INERTIA, _TINY_INERTIA, 0.0
+    frames: dict[int, tuple[FrameJoint, ...]] = {}
+    for frame in range(n_axles - 1, 0, -1):
+        # Frame k's joints and links carry a "frame<k>_" prefix beyond two axles
+        # (two axles keep their names: bend0, seg_bend0, ...).
+        prefix = "" if n_axles == 2 else f"frame{frame}_"
+        named = tuple(FrameJoint(prefix + fj.name, fj.kind, fj.s, fj.stiffness) for fj in joints)
+        frames[frame] = named
+        parent, parent_s = f"axle{frame + 1}", 0.0
+        for index, fj in enumerate(named):
+            last = index == len(named) - 1
+            next_s = None if last else named[index + 1].s
+            if last:
+                child = f"axle{frame}"
             else:
-                # Strip piece of length span: b vertical, t horizontal (docs/plant-pybullet.md 2).
-                mass = seg_mass_per_m * span
-                s2 = model.inertia_scale
-                ixx = s2 * mass * (fr.height ** 2 + fr.thickness ** 2) / 12.0
-                iyy = s2 * mass * (span ** 2 + fr.height ** 2) / 12.0
-                izz = s2 * mass * (span ** 2 + fr.thickness ** 2) / 12.0
-                cx = span / 2.0
+                child = f"seg_{fj.name}"
             lines.extend([
-                f'<link name="{child}">',
-                '<inertial>',
-                f'<origin xyz="{cx!r} 0 0" rpy="0 0 0"/>',
-                f'<mass value="{mass!r}"/>',
-                _inertia(ixx, iyy, izz),
-                '</inertial>',
-                '</link>',
+                f'<joint name="{fj.name}" type="continuous">',
+                f'<parent link="{parent}"/>',
+                f'<child link="{child}"/>',
+                f'<origin xyz="{fj.s - parent_s!r} 0 0" rpy="0 0 0"/>',
+                '<axis xyz="0 0 1"/>' if fj.kind == "bend" else '<axis xyz="1 0 0"/>',
+                '<dynamics damping="0" friction="0"/>',
+                '</joint>',
             ])
-        parent, parent_s = child, fj.s
-    front = [wheel("axle1", "left", d), wheel("axle1", "right", -d)]
+            if last:
+                axle_link(f"axle{frame}", frame)
+            else:
+                span = next_s - fj.s
+                if span <= 1e-12 * g.frame_length:
+                    mass, ixx, iyy, izz, cx = _TINY_MASS, _TINY_INERTIA, _TINY_INERTIA, _TINY_INERTIA, 0.0
+                else:
+                    # Strip piece of length span: b vertical, t horizontal (docs/plant-pybullet.md 2).
+                    mass = seg_mass_per_m * span
+                    s2 = model.inertia_scale
+                    ixx = s2 * mass * (fr.height ** 2 + fr.thickness ** 2) / 12.0
+                    iyy = s2 * mass * (span ** 2 + fr.height ** 2) / 12.0
+                    izz = s2 * mass * (span ** 2 + fr.thickness ** 2) / 12.0
+                    cx = span / 2.0
+                lines.extend([
+                    f'<link name="{child}">',
+                    '<inertial>',
+                    f'<origin xyz="{cx!r} 0 0" rpy="0 0 0"/>',
+                    f'<mass value="{mass!r}"/>',
+                    _inertia(ixx, iyy, izz),
+                    '</inertial>',
+                    '</link>',
+                ])
+            parent, parent_s = child, fj.s
+        wheels[frame] = [wheel(f"axle{frame}", "left", d), wheel(f"axle{frame}", "right", -d)]
     lines.append('</robot>')
+    ordered = tuple(frames[k] for k in range(1, n_axles))
     return RobotLayout(
         urdf="\n".join(lines) + "\n",
-        frame_joints=joints,
-        wheel_joints=(front[0][0], front[1][0], rear[0][0], rear[1][0]),
+        frame_joints=tuple(fj for frame in ordered for fj in frame),
+        wheel_joints=tuple(w[0] for j in range(1, n_axles + 1) for w in wheels[j]),
         front_axle_link="axle1",
-        wheel_links=(front[0][1], front[1][1], rear[0][1], rear[1][1]),
+        wheel_links=tuple(w[1] for j in range(1, n_axles + 1) for w in wheels[j]),
         segment_length=dl,
+        frames=ordered,
+        axle_links=tuple(f"axle{j}" for j in range(1, n_axles)),
     )
