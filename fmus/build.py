@@ -119,14 +119,14 @@ def parse_ref(ref: str, backend: str | None = None, fmi: int | None = None) -> t
     """'KinematicController' / '.python' / '.fmi3' -> (type, backend).
     An explicit backend applies where the type has it (the plant is always python);
     fmi=3 selects the FMI 3.0 native build (ValueError where there is none)."""
-    from .contract import FMU_NAMES, NATIVE_NAMES
+    from .contract import FMU_NAMES, NATIVE_NAMES, is_generated
 
     fmu_type, chosen = ref, None
     if ref.endswith(PYTHON_SUFFIX):
         fmu_type, chosen = ref[: -len(PYTHON_SUFFIX)], BACKENDS["python"]
     elif ref.endswith(FMI3_SUFFIX) and ref[: -len(FMI3_SUFFIX)] in NATIVE_NAMES:
         fmu_type, chosen = ref[: -len(FMI3_SUFFIX)], NATIVE_FMI3
-    if fmu_type not in FMU_NAMES:
+    if fmu_type not in FMU_NAMES and not is_generated(fmu_type):   # CfmmrPlant_<N>axles: on demand
         raise ValueError(f"unknown FMU type {ref!r}; known: {', '.join(FMU_NAMES)} "
                          f"(add {PYTHON_SUFFIX} for the Python-backed controllers, {FMI3_SUFFIX} "
                          f"for the FMI 3.0 native ones)")

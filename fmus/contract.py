@@ -9,11 +9,13 @@ each built FMU's modelDescription.xml.
 from __future__ import annotations
 
 import importlib
+import re
 from typing import Any
 
 from .runtime.spec import ModelSpec, Variable
 
-__all__ = ["FMU_NAMES", "NATIVE_NAMES", "UNITS", "ModelSpec", "Variable", "native_mapping", "spec", "specs"]
+__all__ = ["FMU_NAMES", "NATIVE_NAMES", "UNITS", "ModelSpec", "Variable", "is_generated", "native_mapping",
+           "spec", "specs"]
 
 _ROOT_PACKAGE = __package__.split(".")[0]
 
@@ -25,6 +27,9 @@ _MODULES: dict[str, str] = {
     "CfmmrPlant": "fmus.models.cfmmr_plant.description",
 }
 FMU_NAMES: tuple[str, ...] = tuple(_MODULES)
+# Generated FMU types, one per axle count (fmus/models/cfmmr_plant plant_spec):
+# built on demand, never listed in FMU_NAMES.
+_GENERATED = re.compile(r"CfmmrPlant_([2-8])axles")
 # FMU types with a C core (fmus/models/<folder>/native.py): built native by default.
 NATIVE_NAMES: tuple[str, ...] = ("KinematicController", "DynamicController", "SensorFusion")
 
@@ -57,8 +62,18 @@ UNITS: dict[str, tuple[dict[str, int], tuple[tuple[str, float], ...]]] = {
 }
 
 
+def is_generated(name: str) -> bool:
+    """Whether `name` is a generated FMU type: CfmmrPlant_<N>axles, N = 2 .. 8."""
+    return _GENERATED.fullmatch(name) is not None
+
+
 def spec(name: str) -> ModelSpec:
-    """The ModelSpec of FMU type `name` (one of FMU_NAMES)."""
+    """The ModelSpec of FMU type `name` (one of FMU_NAMES, or is_generated)."""
+    generated = _GENERATED.fullmatch(name)
+    if generated is not None:
+        from .models.cfmmr_plant.description import plant_spec
+
+        return plant_spec(int(generated.group(1)))
     try:
         module = _MODULES[name]
     except KeyError:
