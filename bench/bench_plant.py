@@ -15,6 +15,14 @@ terrain, for three configurations measured in the same run:
 Run from the repository root:
     .venv/bin/python bench/bench_plant.py [--seconds 60] [--repeat 2] [--configs old,new,soil]
                                           [--baseline old] [--breakdown]
+    .venv/bin/python bench/bench_plant.py --axles 2,3,4,5,6 [--seconds 10] [--terrains carpet,sand]
+
+--axles measures the default plant ("new") against the number of axle modules N
+(CfmmrPlant(n_axles=N), docs/plant.md "N modules") instead: us per physics step per
+terrain and N, and its ratio to the first N of the list, best of --repeat, the N
+interleaved. Each axle j runs the S-turn's wheel-speed loop with its left-right
+difference scaled by sigma_j / sigma_1 (front +1 .. rear -1: the two-axle
+counter-steer for N = 2).
 
 --breakdown adds one more drive per terrain and configuration with timers around
 PyBullet's stepSimulation, the contact law's call (WheelTerrainContact.apply: one
@@ -49,30 +57,59 @@ PYTHON_LAW = {"soil-py"}
 
 
 def run(terrain: str, seconds: float, n_segments: int, physics_rate: float,
-        model: PlantModel, python_law: bool = False) -> tuple[float, int, float]:
+        model: PlantModel, python_law: bool = False, n_axles: int = 2) -> tuple[float, int, float]:
     """(wall time [s], rock-strike steps, mean |slip|) of one 60 s drive."""
     dt = DEFAULT.rates.dt
     r_w = DEFAULT.geometry.wheel_radius
     with CfmmrPlant(terrain=terrain, seed=1, x0=-1.0, y0=-1.0, n_segments=n_segments,
-                    physics_rate=physics_rate, model=model) as plant:
+                    physics_rate=physics_rate, model=model, n_axles=n_axles) as plant:
         if python_law and plant._contact is not None:
             plant._contact.native = False
+        if n_axles == 2:
+            inputs, wheels, slips, turn = INPUTS, WHEELS, SLIPS, (1.0, -1.0)
+        else:
+            axles = range(1, n_axles + 1)
+            inputs = plant.input_names
+            wheels = tuple(f"axle{j}.theta_{s}" for j in axles for s in ("left", "right"))
+            slips = tuple(f"axle{j}.slip_{s}" for j in axles for s in ("left", "right"))
+            turn = tuple(1.0 - 2.0 * (j - 1) / (n_axles - 1) for j in axles)   # sigma_j / sigma_1
         out = plant.outputs()
-        prev = [out[w] for w in WHEELS]
+        prev = [out[w] for w in wheels]
         steps = int(round(seconds / dt))
         slip = 0.0
         t0 = time.perf_counter()
         for k in range(steps):
             dw = 2.0 * math.sin(2.0 * math.pi * k * dt / 7.0)
             v = 0.2 if (k // 1500) % 2 == 0 else -0.2
-            cmd = (v / r_w - dw, v / r_w + dw, v / r_w + dw, v / r_w - dw)
-            rate = [(out[w] - p) / dt for w, p in zip(WHEELS, prev)]
-            prev = [out[w] for w in WHEELS]
+            cmd = [c for f in turn for c in (v / r_w - f * dw, v / r_w + f * dw)]
+            rate = [(out[w] - p) / dt for w, p in zip(wheels, prev)]
+            prev = [out[w] for w in wheels]
             tau = [max(-0.3, min(0.3, 0.1 * (c - r))) for c, r in zip(cmd, rate)]
-            out = plant.step(dt, dict(zip(INPUTS, tau)))
-            slip += sum(abs(out[s]) for s in SLIPS)
+            out = plant.step(dt, dict(zip(inputs, tau)))
+            slip += sum(abs(out[s]) for s in slips)
         wall = time.perf_counter() - t0
-        return wall, int(out["rock_strike_steps"]), slip / (4 * steps)
+        return wall, int(out["rock_strike_steps"]), slip / (2 * n_axles * steps)
+
+
+def axle_sweep(axles: list[int], terrains: list[str], seconds: float, repeat: int, n_segments: int,
+               physics_rate: float) -> None:
+    """The default plant's cost per physics step against the number of axles."""
+    best: dict[tuple[str, int], float] = {}
+    for _ in range(repeat):
+        for terrain in terrains:
+            for n in axles:
+                wall = run(terrain, seconds, n_segments, physics_rate, PlantModel(n_segments=n_segments),
+                           n_axles=n)[0]
+                best[(terrain, n)] = min(wall, best.get((terrain, n), wall))
+    physics_steps = seconds * physics_rate
+    print(f"{'terrain':<10} {'N':>2} {'us/physics step':>16} {'RTF':>6} {f'vs N = {axles[0]}':>9} "
+          f"{'per module':>11}")
+    for terrain in terrains:
+        for n in axles:
+            wall = best[(terrain, n)]
+            per = wall / physics_steps * 1e6
+            print(f"{terrain:<10} {n:2d} {per:16.1f} {seconds / wall:6.1f} "
+                  f"{wall / best[(terrain, axles[0])]:8.2f}x {per / n:11.1f}")
 
 
 class _Timers:
@@ -120,7 +157,18 @@ def main() -> None:
     ap.add_argument("--baseline", default="old", help="the configuration the ratios are against")
     ap.add_argument("--breakdown", action="store_true",
                     help="also time stepSimulation, the contact law's call and the sensing")
+    ap.add_argument("--axles", default="",
+                    help="comma-separated axle counts (2..8): the default plant's cost against N instead")
     args = ap.parse_args()
+    if args.axles:
+        axles = [int(a) for a in args.axles.split(",") if a.strip()]
+        if any(not 2 <= a <= 8 for a in axles):
+            ap.error(f"--axles must list axle counts from 2 to 8, got {args.axles!r}")
+        print(f"default plant, n_segments {args.n_segments} per frame, physics {args.physics_rate:g} Hz, "
+              f"{args.seconds:g} s simulated, best of {args.repeat}")
+        axle_sweep(axles, [t.strip() for t in args.terrains.split(",") if t.strip()], args.seconds,
+                   args.repeat, args.n_segments, args.physics_rate)
+        return
     configs = [c.strip() for c in args.configs.split(",") if c.strip()]
     terrains = [t.strip() for t in args.terrains.split(",") if t.strip()]
     bad = [c for c in configs + [args.baseline] if c not in CONFIGS]
