@@ -16,7 +16,11 @@
  *           history u, w_y, F_x, F_y, updated in place
  *   last:   array('d', 7 n), per wheel (W, z0, s, s_y, pull, F_y, T), written
  *   returns per axle (front first) force[3], centre[3], torque[3], then the n
- *   wheels' resisting torques T. */
+ *   wheels' resisting torques T.
+ *
+ * joint_torques(...): the motor line, the resisting torques and the frame springs of
+ * one physics step (plant/motor.py joint_torques, the reference), here so that the
+ * plant's per-physics-step arithmetic runs in one call. */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
@@ -271,7 +275,123 @@ static PyObject *contact_apply(PyObject *self, PyObject *args)
     return ret;
 }
 
+/* Item i of a sequence as a double; -1 with an exception set on failure. */
+static int item_double(PyObject *fast, Py_ssize_t i, double *out)
+{
+    *out = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(fast, i));
+    return (*out == -1.0 && PyErr_Occurred()) ? -1 : 0;
+}
+
+/* Item j of joint state s: (q, qdot, ...). */
+static int state_item(PyObject *states_fast, Py_ssize_t s, Py_ssize_t j, double *out)
+{
+    PyObject *st = PySequence_Fast(PySequence_Fast_GET_ITEM(states_fast, s), "a joint state must be a sequence");
+    if (st == NULL)
+        return -1;
+    int rc = -1;
+    if (PySequence_Fast_GET_SIZE(st) <= j)
+        PyErr_SetString(PyExc_ValueError, "a joint state needs its position and velocity");
+    else
+        rc = item_double(st, j, out);
+    Py_DECREF(st);
+    return rc;
+}
+
+/* joint_torques(states, commands, resisting, stiffness, damping, line) -> list: the
+ * reference plant/motor.py joint_torques in C, the same operations in the same order. */
+static PyObject *joint_torques(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *states, *commands, *resisting, *stiffness, *damping, *line;
+    if (!PyArg_ParseTuple(args, "OOOOOO:joint_torques", &states, &commands, &resisting, &stiffness,
+                          &damping, &line))
+        return NULL;
+    PyObject *sf = NULL, *cf = NULL, *rf = NULL, *kf = NULL, *df = NULL, *lf = NULL, *out = NULL;
+    sf = PySequence_Fast(states, "states must be a sequence");
+    cf = PySequence_Fast(commands, "commands must be a sequence");
+    kf = PySequence_Fast(stiffness, "stiffness must be a sequence");
+    df = PySequence_Fast(damping, "damping must be a sequence");
+    if (sf == NULL || cf == NULL || kf == NULL || df == NULL)
+        goto done;
+    const Py_ssize_t n = PySequence_Fast_GET_SIZE(cf), m = PySequence_Fast_GET_SIZE(kf);
+    const Py_ssize_t ns = PySequence_Fast_GET_SIZE(sf);
+    const int motor = line != Py_None;
+    if (PySequence_Fast_GET_SIZE(df) != m || ns < m || (motor && ns < n + m)) {
+        PyErr_SetString(PyExc_ValueError, "joint_torques: states, commands, stiffness and damping disagree");
+        goto done;
+    }
+    double stall = 0.0, slope = 0.0, limit = 0.0;
+    if (motor) {
+        lf = PySequence_Fast(line, "line must be (stall, slope, limit)");
+        if (lf == NULL)
+            goto done;
+        if (PySequence_Fast_GET_SIZE(lf) != 3) {
+            PyErr_SetString(PyExc_ValueError, "line must be (stall, slope, limit)");
+            goto done;
+        }
+        if (item_double(lf, 0, &stall) < 0 || item_double(lf, 1, &slope) < 0 || item_double(lf, 2, &limit) < 0)
+            goto done;
+    }
+    if (resisting != Py_None) {
+        rf = PySequence_Fast(resisting, "resisting must be a sequence");
+        if (rf == NULL)
+            goto done;
+        if (PySequence_Fast_GET_SIZE(rf) < n) {
+            PyErr_SetString(PyExc_ValueError, "resisting must hold one torque per command");
+            goto done;
+        }
+    }
+    out = PyList_New(n + m);
+    if (out == NULL)
+        goto done;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double t;
+        if (item_double(cf, i, &t) < 0)
+            goto fail;
+        if (motor) {
+            double omega;
+            if (state_item(sf, i, 1, &omega) < 0)
+                goto fail;
+            double high = stall - slope * omega;
+            double low = -stall - slope * omega;
+            if (high > limit)
+                high = limit;
+            if (low < -limit)
+                low = -limit;
+            t = t > high ? high : t < low ? low : t;
+        }
+        if (rf != NULL) {
+            double tr;
+            if (item_double(rf, i, &tr) < 0)
+                goto fail;
+            t = t - tr;
+        }
+        PyList_SET_ITEM(out, i, PyFloat_FromDouble(t));
+    }
+    for (Py_ssize_t j = 0; j < m; j++) {
+        double k, c, q, qd;
+        if (item_double(kf, j, &k) < 0 || item_double(df, j, &c) < 0
+                || state_item(sf, ns - m + j, 0, &q) < 0 || state_item(sf, ns - m + j, 1, &qd) < 0)
+            goto fail;
+        PyList_SET_ITEM(out, n + j, PyFloat_FromDouble(-k * q - c * qd));
+    }
+    goto done;
+fail:
+    Py_CLEAR(out);
+done:
+    Py_XDECREF(sf);
+    Py_XDECREF(cf);
+    Py_XDECREF(rf);
+    Py_XDECREF(kf);
+    Py_XDECREF(df);
+    Py_XDECREF(lf);
+    return out;
+}
+
 static PyMethodDef methods[] = {
+    {"joint_torques", joint_torques, METH_VARARGS,
+     "joint_torques(states, commands, resisting, stiffness, damping, line) -> the wheel and frame joint "
+     "torques of one physics step (plant/motor.py joint_torques)"},
     {"apply", contact_apply, METH_VARARGS,
      "apply(states, params, hist, last) -> per axle force, centre, torque; the wheel torques"},
     {NULL, NULL, 0, NULL},

@@ -25,7 +25,12 @@ from .contact import WheelTerrainContact
 from . import state as plant_state
 from .gauge_errors import GaugeChain, GaugeErrors
 from .model import PlantModel, uses_soil_law
-from .motor import POLOLU_37D_50_7V2 as GEARMOTOR
+from .motor import POLOLU_37D_50_7V2 as GEARMOTOR, joint_torques as _joint_torques_py
+
+try:        # the per-physics-step torques in C (plant/_contact.c); same bits as plant/motor.py
+    from ._contact import joint_torques
+except ImportError:         # no compiler at install
+    joint_torques = _joint_torques_py
 from .sensors import TWO_PI, StrainGauges, axle_motion, axle_vectors, pair_pose_values, wrap
 from .soil import CARPET_ROLLING_RADIUS_DEFICIT, TERRAIN_SURFACES, BekkerSoil
 from .terrain import build_terrain, terrain_by_name
@@ -300,7 +305,7 @@ class CfmmrPlant:
         self._index_joints()
         self._configure_dynamics()
         # The drive train (plant/motor.py); None: the commanded torque acts unclamped.
-        self._motor_torque = GEARMOTOR.torque if self.model.motor == "gearmotor" else None
+        self._motor_line = GEARMOTOR.line() if self.model.motor == "gearmotor" else None
         self._contact = None
         if self.surface is not None:
             p = self.parameters
@@ -450,39 +455,32 @@ class CfmmrPlant:
         c, body = self._client, self._body
         wheels, frame = self._wheel_idx, self._frame_idx
         python_springs = self.model.springs == "python"
-        controlled = wheels + frame
-        k, damp = self._k, self._c
+        # TORQUE_CONTROL is cleared after every stepSimulation (pitfall 5): set at every step.
+        controlled = wheels + frame if python_springs else wheels
+        k, damp = (self._k, self._c) if python_springs else ((), ())
         external = list(self._external.items())
         contact = self._contact
-        motor = self._motor_torque
+        line = self._motor_line
         # One getJointStates per physics step: the wheels' rates (for the motor line)
         # and the frame joints (for the springs), positional arguments (cheaper).
-        sensed = (wheels if motor is not None else []) + (frame if python_springs else [])
-        nw = len(wheels) if motor is not None else 0
+        sensed = (wheels if line is not None else []) + (frame if python_springs else [])
+        states = ()
+        forces_of = joint_torques
         for _ in range(n):
             if sensed:
                 states = pb.getJointStates(body, sensed, c)
-            if motor is not None:
-                # The geared motors' torque-speed line and current limit (plant/motor.py).
-                drive = [motor(t, s[1]) for t, s in zip(tau, states)]
-            else:
-                drive = tau
             if contact is not None:
                 # The ground's forces (and the held external torques, in the same call).
                 resisting = contact.apply(self._external)
-                wheel_tau = [t - tr for t, tr in zip(drive, resisting)]
             else:
-                wheel_tau = drive
+                resisting = None
                 for link, torque in external:
                     pb.applyExternalTorque(body, link, torque, pb.WORLD_FRAME, physicsClientId=c)
-            if python_springs:
-                forces = wheel_tau + [-kj * s[0] - cj * s[1] for kj, cj, s in zip(k, damp, states[nw:])]
-                pb.setJointMotorControlArray(body, controlled, pb.TORQUE_CONTROL,
-                                             forces=forces, physicsClientId=c)
-            else:
-                # TORQUE_CONTROL is cleared after every stepSimulation (pitfall 5).
-                pb.setJointMotorControlArray(body, wheels, pb.TORQUE_CONTROL, forces=wheel_tau,
-                                             physicsClientId=c)
+            # The geared motors' torque-speed line and current limit (plant/motor.py)
+            # less the ground's resisting torques, then the frame springs.
+            forces = forces_of(states, tau, resisting, k, damp, line)
+            pb.setJointMotorControlArray(body, controlled, pb.TORQUE_CONTROL, forces=forces,
+                                         physicsClientId=c)
             pb.stepSimulation(c)
         self._ticks += n
         self._outputs = self._measure()

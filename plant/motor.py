@@ -23,6 +23,7 @@ no-load speed and the stall torque on the plant.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 _RPM = 2.0 * math.pi / 60.0
@@ -62,6 +63,11 @@ class GearMotor:
             return low
         return command
 
+    def line(self) -> tuple[float, float, float]:
+        """(tau_s, tau_s / omega_0, current-limit torque): the constants torque() uses,
+        for joint_torques."""
+        return self.stall_torque, self.stall_torque / self.no_load_speed, self.current_limit_torque
+
 
 POLOLU_37D_50_7V2 = GearMotor(
     "pololu_37d_50to1_7.2V",
@@ -71,3 +77,37 @@ POLOLU_37D_50_7V2 = GearMotor(
     source="Pololu 37D Metal Gearmotors datasheet, 50:1 with 64 CPR encoder (item 4753): 200 rpm, "
            "21 kg.cm, 5.5 A at 12 V; scaled to the paper's 7.2 V (proportional to voltage); "
            "current limit at the stall current")
+
+
+def joint_torques(states: Sequence, commands: Sequence[float], resisting: Sequence[float] | None,
+                  stiffness: Sequence[float], damping: Sequence[float],
+                  line: tuple[float, float, float] | None) -> list[float]:
+    """The joint torques of one physics step: per wheel the motor's torque
+    (GearMotor.torque of the command at the wheel speed, or the command itself when
+    line is None) less the ground's resisting torque, then per frame joint its
+    spring and damper -k q - c qdot.
+
+    states: getJointStates items (q, qdot, ...), the n wheels' first when line is
+    given, the frame joints' last (one per stiffness). The reference of
+    plant/_contact.c joint_torques (the same operations in the same order, so the
+    same bits: tests/plant/test_plant_motor.py), which the plant calls at every
+    physics step when it is built.
+    """
+    if line is not None:
+        stall, slope, limit = line
+        drive = []
+        for command, state in zip(commands, states):
+            omega = state[1]
+            high = stall - slope * omega
+            low = -stall - slope * omega
+            if high > limit:
+                high = limit
+            if low < -limit:
+                low = -limit
+            drive.append(high if command > high else low if command < low else command)
+    else:
+        drive = list(commands)
+    if resisting is not None:
+        drive = [t - tr for t, tr in zip(drive, resisting)]
+    frame = states[len(states) - len(stiffness):] if stiffness else ()
+    return drive + [-kj * s[0] - cj * s[1] for kj, cj, s in zip(stiffness, damping, frame)]

@@ -11,7 +11,7 @@ import os
 
 import pytest
 
-from cfmmr.plant import INPUTS, CfmmrPlant
+from cfmmr.plant import CfmmrPlant
 from cfmmr.plant import contact
 from external import missing
 
@@ -22,15 +22,15 @@ def _native_or_skip() -> None:
         missing("plant/_contact.c is not built here (no C compiler at pip install)")
 
 
-def _drive(terrain: str, native: bool, steps: int) -> tuple[list[dict], list[list[dict]]]:
+def _drive(terrain: str, native: bool, steps: int, n_axles: int = 2) -> tuple[list[dict], list[list[dict]]]:
     outs, contacts = [], []
-    with CfmmrPlant(terrain=terrain, seed=3, x0=-1.0, y0=-1.0, contact="soil") as plant:
+    with CfmmrPlant(terrain=terrain, seed=3, x0=-1.0, y0=-1.0, contact="soil", n_axles=n_axles) as plant:
         plant._contact.native = native
         for i in range(steps):
             # Saturating, reversing and turning torques: slip up to spinning, side-slip.
             a = 0.6 * math.sin(i / 25.0)
-            tau = (a + 0.3, 0.2 - a, 0.35 * math.cos(i / 40.0), a)
-            outs.append(plant.step(0.01, dict(zip(INPUTS, tau))))
+            tau = (a + 0.3, 0.2 - a, 0.35 * math.cos(i / 40.0), a) + (0.25 - a, a) * (n_axles - 2)
+            outs.append(plant.step(0.01, dict(zip(plant.input_names, tau))))
             contacts.append(plant.wheel_contacts())
     return outs, contacts
 
@@ -48,6 +48,15 @@ def test_c_law_gives_the_python_laws_bits(terrain):
         assert py_outs[-1]["rock_strike_steps"] > 0
 
 
+def test_c_law_gives_the_python_laws_bits_for_a_chain_of_three_axles():
+    _native_or_skip()
+    c_outs, c_contacts = _drive("sand", True, 200, n_axles=3)
+    py_outs, py_contacts = _drive("sand", False, 200, n_axles=3)
+    assert len(py_contacts[-1]) == 6
+    assert c_contacts == py_contacts
+    assert c_outs == py_outs
+
+
 def test_c_law_refuses_malformed_arguments():
     _native_or_skip()
     from array import array
@@ -55,8 +64,9 @@ def test_c_law_refuses_malformed_arguments():
     params = array("d", [0.0] * contact._native.PARAM_COUNT)
     hist, last = array("d", [0.0] * 24), array("d", [0.0] * 28)
     state = ((0.0, 0.0, 0.06), (0.0, 0.0, 0.0, 1.0), (), (), (), (), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-    with pytest.raises(ValueError, match="4 link states"):
-        contact._native.apply([state] * 3, params, hist, last)
+    for count in (0, 3, 18):        # two wheels per axle, 1 to 8 axles
+        with pytest.raises(ValueError, match="2 link states per axle"):
+            contact._native.apply([state] * count, params, hist, last)
     with pytest.raises(ValueError, match="computeLinkVelocity"):
         contact._native.apply([state[:4]] * 4, params, hist, last)
     with pytest.raises(ValueError, match="hist must be an array"):

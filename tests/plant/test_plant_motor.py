@@ -5,6 +5,7 @@ import math
 
 import pytest
 
+from external import missing
 from plant_helpers import DT, P, torques
 from cfmmr.plant import CfmmrPlant, PlantModel
 from cfmmr.plant._pybullet import pb
@@ -56,3 +57,38 @@ def test_the_ideal_motor_switch_drops_the_line():
     assert omega == pytest.approx(2.0 * DT / P.inertia.J_w, rel=0.01)     # 10 rad/s in 10 ms
     with pytest.raises(ValueError, match="motor must be one of"):
         PlantModel(motor="servo")
+
+
+def test_joint_torques_in_c_and_python_are_the_motor_line_less_resistance_and_the_springs():
+    # The per-physics-step torques (plant/motor.py joint_torques, its C twin in
+    # plant/_contact.c) against their definition written out here: GearMotor.torque
+    # per wheel, minus the resisting torque, then -k q - c qdot per frame joint.
+    import random
+
+    from cfmmr.plant import contact
+    from cfmmr.plant.motor import joint_torques
+
+    implementations = [joint_torques]
+    if contact._native is not None:
+        implementations.append(contact._native.joint_torques)
+    rng = random.Random(3)
+    m = M
+    for case in range(300):
+        n, frames = rng.choice([4, 6, 16]), rng.choice([0, 4, 8])
+        # speeds beyond no-load both ways, commands beyond the limits both ways
+        wheels = [(rng.uniform(-9, 9), rng.uniform(-2.0, 2.0) * m.no_load_speed) for _ in range(n)]
+        joints = [(rng.uniform(-0.5, 0.5), rng.uniform(-3, 3)) for _ in range(frames)]
+        tau = [rng.uniform(-2.0, 2.0) * m.stall_torque for _ in range(n)]
+        k = [rng.uniform(0, 50) for _ in range(frames)]
+        c = [rng.uniform(0, 0.01) for _ in range(frames)]
+        resisting = None if case % 3 == 0 else tuple(rng.uniform(-0.2, 0.2) for _ in range(n))
+        for motor in (True, False):
+            states = (wheels if motor else []) + joints
+            drive = [m.torque(t, s[1]) if motor else t for t, s in zip(tau, wheels)]
+            if resisting is not None:
+                drive = [t - r for t, r in zip(drive, resisting)]
+            expected = drive + [-kj * q - cj * qd for kj, cj, (q, qd) in zip(k, c, joints)]
+            for f in implementations:
+                assert f(states, tau, resisting, k, c, m.line() if motor else None) == expected, (f, case)
+    if contact._native is None:
+        missing("plant/_contact.c is not built here (no C compiler at pip install)")
