@@ -17,6 +17,11 @@ Run from the repository root:
                                           [--baseline old] [--breakdown]
     .venv/bin/python bench/bench_plant.py --axles 2,3,4,5,6 [--seconds 10] [--terrains carpet,sand]
 
+--queries times, on a sand plant, the state queries a physics step could use (the
+four wheels' link states, against the axles' states: the front link, the base pose
+and velocity) and the per-physics-step torques in C against their Python reference
+(plant/_contact.c joint_torques, plant/motor.py joint_torques), in us per call.
+
 --axles measures the default plant ("new") against the number of axle modules N
 (CfmmrPlant(n_axles=N), docs/plant.md "N modules") instead: us per physics step per
 terrain and N, and its ratio to the first N of the list, best of --repeat, the N
@@ -91,6 +96,38 @@ def run(terrain: str, seconds: float, n_segments: int, physics_rate: float,
         return wall, int(out["rock_strike_steps"]), slip / (2 * n_axles * steps)
 
 
+def queries(repeat: int) -> None:
+    """us per call of the state queries and of the joint torques (C, Python)."""
+    import timeit
+
+    from cfmmr.plant._pybullet import pb
+    from cfmmr.plant.motor import POLOLU_37D_50_7V2, joint_torques
+
+    try:
+        from cfmmr.plant._contact import joint_torques as native
+    except ImportError:
+        native = None
+    with CfmmrPlant(terrain="sand") as plant:
+        for _ in range(20):
+            plant.step(DEFAULT.rates.dt, {"axle1.tau_left": 0.3})
+        c, b, wheels, front = plant._client, plant._body, plant._wheel_links, plant._front
+        states = pb.getJointStates(b, plant._wheel_idx + plant._frame_idx, c)
+        args = (states, [0.3, 0.2, -0.1, 0.5], (0.01, 0.02, 0.03, 0.04), plant._k, plant._c,
+                POLOLU_37D_50_7V2.line())
+        calls = {"getLinkStates, 4 wheels": lambda: pb.getLinkStates(b, wheels, 1, 1, c),
+                 "getLinkStates, front axle": lambda: pb.getLinkStates(b, [front], 1, 1, c),
+                 "axles: front link + base pose + base velocity": lambda: (
+                     pb.getLinkState(b, front, 1, 1, c), pb.getBasePositionAndOrientation(b, c),
+                     pb.getBaseVelocity(b, c)),
+                 "joint_torques, Python": lambda: joint_torques(*args)}
+        if native is not None:
+            calls["joint_torques, C"] = lambda: native(*args)
+        n = 20000
+        for label, call in calls.items():
+            best = min(timeit.repeat(call, number=n, repeat=repeat)) / n * 1e6
+            print(f"{label:<48} {best:6.2f} us")
+
+
 def axle_sweep(axles: list[int], terrains: list[str], seconds: float, repeat: int, n_segments: int,
                physics_rate: float) -> None:
     """The default plant's cost per physics step against the number of axles."""
@@ -159,7 +196,12 @@ def main() -> None:
                     help="also time stepSimulation, the contact law's call and the sensing")
     ap.add_argument("--axles", default="",
                     help="comma-separated axle counts (2..8): the default plant's cost against N instead")
+    ap.add_argument("--queries", action="store_true",
+                    help="time the state queries and the joint torques instead (us per call)")
     args = ap.parse_args()
+    if args.queries:
+        queries(max(args.repeat, 3))
+        return
     if args.axles:
         axles = [int(a) for a in args.axles.split(",") if a.strip()]
         if any(not 2 <= a <= 8 for a in axles):
