@@ -559,17 +559,8 @@ class CfmmrPlant:
                 if self._geometry.collides(centres, (p1, q1), (p2, q2)):
                     self._collision = True
             if not self._collision and self.model.self_collision:
-                pairs = self._collision_pairs
-                # (bodyA, bodyB, linkIndexA, linkIndexB, physicsClientId); -2: any link.
-                for cp in pb.getContactPoints(body, body, -2, -2, c):
-                    if (cp[3], cp[4]) in pairs:
-                        self._collision = True
-                        break
-        rock_contacts = 0
-        if self._rock_body is not None:
-            rock_contacts = len(pb.getContactPoints(body, self._rock_body, -2, -2, c))
-            if rock_contacts:
-                self._rock_strike_steps += 1
+                self._collision = self._self_contact()
+        rock_contacts = self._rock_contacts()
         out["collision"] = self._collision
         out["gamma"] = gamma
         out["axle1.psi"] = psi1
@@ -628,22 +619,30 @@ class CfmmrPlant:
         if not self._collision:
             self._collision = self._chain_collides(poses, motion)
             if not self._collision and self.model.self_collision:
-                pairs = self._collision_pairs
-                for cp in pb.getContactPoints(body, body, -2, -2, c):
-                    if (cp[3], cp[4]) in pairs:
-                        self._collision = True
-                        break
-        rock_contacts = 0
-        if self._rock_body is not None:
-            rock_contacts = len(pb.getContactPoints(body, self._rock_body, -2, -2, c))
-            if rock_contacts:
-                self._rock_strike_steps += 1
+                self._collision = self._self_contact()
+        rock_contacts = self._rock_contacts()
         out["collision"] = self._collision
         out["gamma"] = gamma
         out["frame_twist"] = sum(self._twist_of(q))
         out["rock_contacts"] = float(rock_contacts)
         out["rock_strike_steps"] = float(self._rock_strike_steps)
         return out
+
+    def _self_contact(self) -> bool:
+        """Whether PyBullet's contact query finds a collision pair touching (self_collision)."""
+        pairs = self._collision_pairs
+        # (bodyA, bodyB, linkIndexA, linkIndexB, physicsClientId); -2: any link.
+        return any((cp[3], cp[4]) in pairs
+                   for cp in pb.getContactPoints(self._body, self._body, -2, -2, self._client))
+
+    def _rock_contacts(self) -> int:
+        """Robot-rock contact points now; counts the control step as a rock strike."""
+        if self._rock_body is None:
+            return 0
+        rock_contacts = len(pb.getContactPoints(self._body, self._rock_body, -2, -2, self._client))
+        if rock_contacts:
+            self._rock_strike_steps += 1
+        return rock_contacts
 
     def _chain_collides(self, poses: list, motion: list) -> bool:
         """Whether any two modules of the chain touch now: neighbours by the two-axle
