@@ -220,8 +220,6 @@ class CfmmrPlant:
         with os.fdopen(fd, "w") as f:
             f.write(self.layout.urdf)
         self._client = pb.connect(pb.DIRECT)
-        if self.n_axles != 2:
-            self._measure = self._measure_chain     # the two-axle _measure stays as it is
         self._pd_plugin = -1
         if model.springs == "pd_plugin":
             self._pd_plugin = pb.loadPlugin("pdControlPlugin", physicsClientId=self._client)
@@ -323,7 +321,7 @@ class CfmmrPlant:
         self._external: dict[int, tuple[float, float, float]] = {}
         self._collision = False
         self._rock_strike_steps = 0
-        self._outputs = self._measure()
+        self._outputs = self._measure() if self.n_axles == 2 else self._measure_chain()
 
     def _robot_mass(self) -> float:
         c, body = self._client, self._body
@@ -483,7 +481,7 @@ class CfmmrPlant:
                                          physicsClientId=c)
             pb.stepSimulation(c)
         self._ticks += n
-        self._outputs = self._measure()
+        self._outputs = self._measure() if self.n_axles == 2 else self._measure_chain()
         return dict(self._outputs)
 
     # ------------------------------------------------------------------ sensing

@@ -149,7 +149,7 @@ def test_folded_chain_collides_where_pybullet_finds_the_end_modules_touching():
                       for p in pb.getClosestPoints(body, body, 1.0, linkIndexA=a, linkIndexB=b,
                                                    physicsClientId=c))
             plant._collision = False         # the latch, cleared per pose
-            out = plant._measure()
+            out = plant._measure_chain()
             if abs(gap) < 1e-3:      # Bullet's GJK distance to a box: within ~0.5 mm
                 continue
             assert out["collision"] == (gap < 0.0), (angle, gap)
