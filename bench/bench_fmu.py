@@ -27,7 +27,7 @@ from typing import Any
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from cfmmr.fmus.build import ensure_built
+from cfmmr.fmus.cmd_build import ensure_built
 from cfmmr.fmus.contract import FMU_NAMES, NATIVE_NAMES, spec as contract_spec
 from cfmmr.fmus.native import fmi_headers
 

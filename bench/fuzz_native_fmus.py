@@ -24,7 +24,7 @@ from fmpy import extract
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "fmus"))
 
-from cfmmr.fmus.build import ensure_built  # noqa: E402
+from cfmmr.fmus.cmd_build import ensure_built  # noqa: E402
 from cfmmr.fmus.contract import NATIVE_NAMES  # noqa: E402
 from sanitized_build import (OTHER, build_host, build_library, run_host, sanitizer_problem,  # noqa: E402
                              write_strings)

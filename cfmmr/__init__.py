@@ -11,7 +11,7 @@ One import package over the project's top-level folders (pyproject.toml maps the
 - cfmmr.scenarios:    the packaged scenario files (``builtin:table1/test3``)
 
 Code inside the package imports its siblings relatively, so that an FMU can carry
-it under a name of its own (see cfmmr.fmus.builder) without meeting another copy.
+it under a name of its own (see cfmmr.fmus.python_fmu) without meeting another copy.
 """
 from __future__ import annotations
 

@@ -27,7 +27,7 @@ LOG_CATEGORIES = {
 def capability_flags(spec: ModelSpec, model_identifier: str, *, native: bool = False) -> dict[str, str]:
     """The CoSimulation element's attributes; every value is a statement about the FMU.
 
-    native: the FMU is the C build (fmus/native_builder.py): it needs nothing
+    native: the FMU is the C build (fmus/native_fmu.py): it needs nothing
     outside itself; a Python-backed one runs in an external Python environment
     (the one it was built with).
     """

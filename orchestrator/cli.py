@@ -20,7 +20,7 @@ _ROOT_PACKAGE = __package__.split(".")[0]
 COMMANDS: list[tuple[str, str, str]] = [
     ("run", "orchestrator.cmd_run", "run a scenario (default: the built-in one)"),
     ("validate", "orchestrator.cmd_validate", "check a scenario without running it"),
-    ("build", "fmus.build", "build the four FMUs"),
+    ("build", "fmus.cmd_build", "build the four FMUs"),
     ("info", "orchestrator.cmd_info", "show an FMU's interface"),
     ("plot", "orchestrator.cmd_plot", "plot a run folder"),
     ("export-ssp", "orchestrator.cmd_export_ssp", "export a scenario as SSP 1.0"),

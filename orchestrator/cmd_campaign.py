@@ -209,7 +209,7 @@ def sweep_table(out: Path) -> str:
 
 def _ensure_fmus() -> Path | None:
     try:
-        from ..fmus.build import ensure_built
+        from ..fmus.cmd_build import ensure_built
     except ImportError:
         return None
     paths = ensure_built()

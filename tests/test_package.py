@@ -54,7 +54,7 @@ def test_readme_layout_table_matches_the_tree():
 
 def test_no_absolute_import_of_the_layout_folders_inside_the_package():
     """Inside the package, siblings are imported relatively (an FMU carries the code
-    under a name of its own, cfmmr.fmus.builder.vendored_name)."""
+    under a name of its own, cfmmr.fmus.python_fmu.vendored_name)."""
     pattern = re.compile(r"^\s*(from|import) (cfmmr|components|fmus|plant|orchestrator|hil)(\.|\s)", re.M)
     offenders = [str(p.relative_to(ROOT)) for top in ("components", "fmus", "plant", "orchestrator", "hil")
                  for p in (ROOT / top).rglob("*.py") if pattern.search(p.read_text())]

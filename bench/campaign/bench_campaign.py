@@ -36,7 +36,7 @@ TEST1 = str(scenario_dir() / "test1.toml")
 
 
 def _fmu_dir() -> Path:
-    from cfmmr.fmus.build import ensure_built
+    from cfmmr.fmus.cmd_build import ensure_built
 
     return Path(next(iter(ensure_built().values()))).parent
 

@@ -1,6 +1,6 @@
 """The declarative description of one FMU: its variables and which core it wraps.
 
-Shared by the build side (fmus.contract, fmus.modeldescription, fmus.build) and the
+Shared by the build side (fmus.contract, fmus.modeldescription, fmus.cmd_build) and the
 run side (fmus.runtime.slave, shipped inside every FMU as JSON next to the slave
 module), so a variable is declared exactly once: in fmus/models/<name>/description.py.
 Standard library only: this module runs inside the FMU.

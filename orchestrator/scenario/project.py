@@ -11,10 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable, Sequence
 
-#: FMUs built by this project (fmus.build.ensure_built); any other FMU is given by path.
+#: FMUs built by this project (fmus.cmd_build.ensure_built); any other FMU is given by path.
 PROJECT_FMUS = ("KinematicController", "DynamicController", "SensorFusion", "CfmmrPlant")
 #: K, D, S are native FMUs by default; "<name>.python" is the Python-backed build of a
-#: controller (fmus.build: `cfmmr build --backend python`), e.g. fmu = "KinematicController.python".
+#: controller (fmus.cmd_build: `cfmmr build --backend python`), e.g. fmu = "KinematicController.python".
 PYTHON_BACKED_FMUS = tuple(f"{n}.python" for n in PROJECT_FMUS if n != "CfmmrPlant")
 #: "<name>.fmi3" is the FMI 3.0 build of a native controller (`cfmmr build --fmi 3`),
 #: e.g. fmu = "KinematicController.fmi3"; it runs through the FMI 3.0 import (docs/fmi3.md).
@@ -22,7 +22,7 @@ FMI3_FMUS = tuple(f"{n}.fmi3" for n in PROJECT_FMUS if n != "CfmmrPlant")
 
 
 def is_project_fmu(ref: str) -> bool:
-    """A reference fmus.build.ensure_built can build (fmus.build.project_refs())."""
+    """A reference fmus.cmd_build.ensure_built can build (fmus.cmd_build.project_refs())."""
     return ref in PROJECT_FMUS or ref in PYTHON_BACKED_FMUS or ref in FMI3_FMUS
 
 #: builds the named project FMUs into a folder; raises when it cannot
@@ -52,9 +52,9 @@ def resolve_fmu(ref: str, base_dir: Path, fmu_dir: Path) -> Path:
 
 
 def build_project_fmus(names: Sequence[str], fmu_dir: Path) -> None:
-    """Build the named project FMUs into ``fmu_dir`` (fmus.build.ensure_built:
+    """Build the named project FMUs into ``fmu_dir`` (fmus.cmd_build.ensure_built:
     skipped when an up-to-date build is there)."""
-    from ...fmus.build import ensure_built
+    from ...fmus.cmd_build import ensure_built
 
     ensure_built(Path(fmu_dir), list(names))
 

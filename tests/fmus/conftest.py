@@ -20,9 +20,9 @@ def fmu_out(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="session")
 def built_fmu(fmu_out: Path) -> Callable[..., Path]:
-    """built_fmu(type, backend=None) -> the FMU (backend: fmus.build.BACKENDS; None = the
+    """built_fmu(type, backend=None) -> the FMU (backend: fmus.cmd_build.BACKENDS; None = the
     type's default, native for K, D, S)."""
-    from cfmmr.fmus.build import ensure_built
+    from cfmmr.fmus.cmd_build import ensure_built
 
     cache: dict[tuple[str, str | None], Path] = {}
 

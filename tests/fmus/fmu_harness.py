@@ -1,6 +1,6 @@
 """Shared conformance harness for the four FMU types (one short test module each).
 
-`Conformance` holds every check common to both backends (fmus.build.BACKENDS);
+`Conformance` holds every check common to both backends (fmus.cmd_build.BACKENDS);
 `NativeChecks` and `PythonChecks` add what only one backend promises. A test
 module subclasses Conformance with the FMU name, the backend, the core's
 parameters for the comparison runs, an input sequence and the bad parameters it
@@ -222,7 +222,7 @@ class Conformance:
     # (parameter, bad value, text the error message must contain)
     BAD_PARAMS: ClassVar[list[tuple[str, Any, str]]] = []
     N: ClassVar[int] = N_STEPS
-    # fmus.build.BACKENDS: which build of the type this class checks.
+    # fmus.cmd_build.BACKENDS: which build of the type this class checks.
     BACKEND: ClassVar[str] = "native"
     # A mild step size the FMU must reject (None: all positive steps are valid).
     BAD_STEP: ClassVar[float | None] = None
@@ -264,7 +264,7 @@ class Conformance:
 
     def test_model_description_equals_contract(self, fmu: Path, spec: ModelSpec) -> None:
         md = read_model_description(str(fmu))
-        from cfmmr.fmus.build import BACKENDS
+        from cfmmr.fmus.cmd_build import BACKENDS
 
         assert md.coSimulation.modelIdentifier == self.NAME
         assert Path(fmu).name == BACKENDS[self.BACKEND].file_name(self.NAME)

@@ -19,8 +19,8 @@ import numpy as np
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from cfmmr.fmus.build import build_fmu, ensure_built
-from cfmmr.fmus.builder import recorded_fingerprint
+from cfmmr.fmus.cmd_build import build_fmu, ensure_built
+from cfmmr.fmus.python_fmu import recorded_fingerprint
 from cfmmr.fmus.runtime.spec import ModelSpec, Variable
 from fmu_harness import parse_host_outputs, run_c_host
 from external import missing, need

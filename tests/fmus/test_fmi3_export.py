@@ -31,7 +31,7 @@ from test_dynamic_controller import DynamicControllerCase
 from test_kinematic_controller import KinematicControllerCase
 from test_sensor_fusion import SensorFusionCase
 
-from cfmmr.fmus.build import ensure_built
+from cfmmr.fmus.cmd_build import ensure_built
 from cfmmr.fmus.contract import spec as contract_spec
 
 ROOT = Path(__file__).resolve().parents[2]

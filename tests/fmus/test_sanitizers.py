@@ -27,7 +27,7 @@ from pathlib import Path
 import pytest
 from fmpy import extract
 
-from cfmmr.fmus.build import ensure_built
+from cfmmr.fmus.cmd_build import ensure_built
 from cfmmr.fmus.contract import NATIVE_NAMES
 from external import missing
 from sanitized_build import OTHER, build_host, build_library, run_host, sanitizer_problem, write_strings

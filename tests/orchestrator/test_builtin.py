@@ -83,7 +83,7 @@ def test_loading_builds_nothing_unless_the_caller_asks(tmp_path, monkeypatch):
 def test_existing_project_fmus_are_handed_to_the_builder_so_stale_ones_are_rebuilt(tmp_path, monkeypatch):
     # A project FMU built before its sources changed must not run silently: the
     # builder gets every project FMU the scenario uses, present or not (it skips the
-    # up-to-date ones by fingerprint, fmus.build.ensure_built).
+    # up-to-date ones by fingerprint, fmus.cmd_build.ensure_built).
     monkeypatch.chdir(tmp_path)
     fmu_dir = tmp_path / "fmus"
     fmu_dir.mkdir()

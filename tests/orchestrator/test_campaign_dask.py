@@ -36,7 +36,7 @@ V_MAX = ("0.25", "0.3")
 
 @pytest.fixture(scope="module")
 def fmu_dir() -> Path:
-    from cfmmr.fmus.build import ensure_built
+    from cfmmr.fmus.cmd_build import ensure_built
 
     paths = ensure_built()
     return Path(next(iter(paths.values()))).parent

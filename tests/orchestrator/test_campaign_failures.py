@@ -21,7 +21,7 @@ TEST1 = scenario_dir() / "test1.toml"
 
 @pytest.fixture(scope="module")
 def fmu_dir() -> Path:
-    from cfmmr.fmus.build import ensure_built
+    from cfmmr.fmus.cmd_build import ensure_built
 
     paths = ensure_built()
     return Path(next(iter(paths.values()))).parent

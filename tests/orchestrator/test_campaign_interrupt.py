@@ -31,7 +31,7 @@ DEADLINE = 120.0
 
 @pytest.fixture(scope="module")
 def gate_scenario(tmp_path_factory) -> Path:
-    from cfmmr.fmus.build import ensure_built
+    from cfmmr.fmus.cmd_build import ensure_built
 
     ensure_built()   # ./build/fmus, where the campaign command looks
     folder = tmp_path_factory.mktemp("gate")

@@ -12,7 +12,7 @@ import textwrap
 
 from pythonfmu.enums import Fmi2Status
 
-from cfmmr.fmus.build import ensure_built
+from cfmmr.fmus.cmd_build import ensure_built
 from cfmmr.fmus.runtime.slave import CoreSlave
 
 NO_PYBULLET = "No module named 'pybullet'"

@@ -1,6 +1,6 @@
 """The built-in scenarios and the paper's seven tests against the project's
 four FMUs: from the contract's modelDescription writer (fast, no build), and
-against built FMUs (fmus.build.ensure_built). Building needs only this
+against built FMUs (fmus.cmd_build.ensure_built). Building needs only this
 package (the Python FMUs carry it): a failure there is a failure, not a skip."""
 from __future__ import annotations
 
@@ -67,7 +67,7 @@ def fmu_dir(tmp_path_factory):
     existing = default_fmu_dir()   # the per-user cache `cfmmr run` uses, if already built
     if all((existing / f"{n}.fmu").is_file() for n in PROJECT_FMUS):
         return existing
-    from cfmmr.fmus.build import ensure_built
+    from cfmmr.fmus.cmd_build import ensure_built
 
     out = tmp_path_factory.mktemp("fmus")
     ensure_built(out, list(PROJECT_FMUS))

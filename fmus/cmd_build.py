@@ -10,12 +10,12 @@ builders' lock files and scratch stay in the cache).
 
 Two interchangeable backends (BACKENDS, after python-can's BusABC/BACKENDS):
 
-- **native** (default for K, D, S): C FMUs, fmus/native_builder.py: the C cores
+- **native** (default for K, D, S): C FMUs, fmus/native_fmu.py: the C cores
   of components/c under one generic FMI 2.0 framework (fmus/native/fmi2), with
   binaries/linux64, binaries/win64 where the mingw-w64 cross compiler is installed,
   and sources/ to build other platforms. A host needs nothing but the FMU.
   Written as <NAME>.fmu.
-- **python**: the pythonfmu FMUs over the Python cores (fmus/builder.py), for
+- **python**: the pythonfmu FMUs over the Python cores (fmus/python_fmu.py), for
   research on the algorithms. They need the Python environment they were built
   with. K, D, S are written as <NAME>.python.fmu, so both backends sit side by
   side in one folder; CfmmrPlant (PyBullet) is always this backend, as
@@ -73,12 +73,12 @@ class Backend:
     def build(self, spec: Any, out_dir: Path, *, force: bool = False) -> Path:
         target = out_dir / self.file_name(spec.name)
         if self.name == "python":
-            from .builder import build
+            from .python_fmu import build
 
             return build(spec, out_dir, force=force, target=target)
         from .cache import lock_file
         from .contract import native_mapping
-        from .native_builder import build as build_native
+        from .native_fmu import build as build_native
 
         out_dir.mkdir(parents=True, exist_ok=True)
         with open(lock_file(out_dir), "w") as lock:
@@ -224,7 +224,7 @@ def _say(line: str) -> None:
 
 
 def build_fmu(model: Any, out_dir: Path, *, force: bool = False) -> Path:
-    """Build one Python-backed FMU from a ModelSpec into out_dir/<name>.fmu (fmus.builder)."""
-    from .builder import build
+    """Build one Python-backed FMU from a ModelSpec into out_dir/<name>.fmu (fmus.python_fmu)."""
+    from .python_fmu import build
 
     return build(model, Path(out_dir), force=force)

@@ -42,7 +42,7 @@ import zipfile
 from pathlib import Path
 
 from . import modeldescription3
-from .builder import recorded_fingerprint, write_entry
+from .python_fmu import recorded_fingerprint, write_entry
 from .cgen import GUID_PLACEHOLDER, NativeMapping, model_variables_header
 from .modeldescription import model_description
 from .native import BuildError
@@ -159,6 +159,7 @@ def build(spec: ModelSpec, mapping: NativeMapping, out_dir: Path, *, force: bool
     guid = "{" + str(uuid.uuid5(_NAMESPACE, fp)) + "}"
     files["model_variables.h"] = files["model_variables.h"].replace(GUID_PLACEHOLDER.encode(), guid.encode())
     binaries = compile_sources(spec.name, files, platforms, fmi_version)
+    # generationTool keeps the module's former name: the modelDescriptions stay byte-identical
     tool = f"cfmmr fmus.native_builder {FORMAT} ({', '.join(p.version() for p in platforms)})"
     c_sources = tuple(sorted(f for f in files if f.endswith(".c")))
     if fmi_version == 3:
