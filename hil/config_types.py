@@ -1,12 +1,19 @@
 """The gateway configuration as hil/config.py returns it: frozen dataclasses, one
 per TOML table (bus, realtime, safety, axis, signal) and the whole
 `GatewayConfig`. The drive profiles read them; the loader builds them.
+
+A profile's own settings are plain fields: ``AxisConfig.settings`` (its ``[axis]
+<section>.*`` keys) and ``GatewayConfig.tables[<table>]`` (its top-level table), read
+typed through ``axis.settings_as(OdriveConfig)`` and ``cfg.table_as("canopen",
+CanopenConfig)``, which check the type and name the axis or table when it is wrong.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, TypeVar
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -67,14 +74,15 @@ class AxisConfig:
     feedback_max_speed_rad_s: float = 200.0     # a reading beyond is refused (wheel side)
     feedback_max_position_rad: float = 1e6
     section: str | None = None                  # the profile's settings key, e.g. "odrive"
-    settings: Any = None                        # its Settings dataclass instance
+    settings: Any = None                        # its Settings dataclass instance (None: no section)
 
-    def __getattr__(self, name: str) -> Any:
-        # axis.odrive / axis.cia402 / axis.dbc: the profile's own section
-        d = self.__dict__
-        if name == d.get("section"):
-            return d["settings"]
-        raise AttributeError(f"{type(self).__name__!r} ({d.get('profile')}) has no attribute {name!r}")
+    def settings_as(self, kind: type[T]) -> T:
+        """The profile's settings as ``kind`` (its ``Settings`` class); TypeError naming
+        the axis and its profile when they are of another kind (or absent)."""
+        if not isinstance(self.settings, kind):
+            raise TypeError(f"axis {self.name!r} ({self.profile}) has no {kind.__name__} settings "
+                            f"(its section: {self.section or 'none'})")
+        return self.settings
 
     def wheel_to_motor(self, tau_wheel: float) -> float:
         """tau_m = dir tau_w / G (docs/hil-can.md 3.4 'Units')."""
@@ -110,12 +118,14 @@ class GatewayConfig:
     signals: tuple[SignalConfig, ...] = ()
     tables: Mapping[str, Any] = field(default_factory=dict)   # profile-owned top-level tables
 
-    def __getattr__(self, name: str) -> Any:
-        # cfg.canopen: the CiA 402 profile's [canopen] table
-        tables = self.__dict__.get("tables") or {}
-        if name in tables:
-            return tables[name]
-        raise AttributeError(f"gateway configuration has no table {name!r}")
+    def table_as(self, name: str, kind: type[T]) -> T:
+        """The profile-owned top-level table ``[name]`` as ``kind`` (its ``Table`` class),
+        e.g. ``table_as("canopen", CanopenConfig)``; KeyError naming the tables there are."""
+        table = self.tables.get(name)
+        if not isinstance(table, kind):
+            raise KeyError(f"gateway configuration {self.source} has no [{name}] table of "
+                           f"{kind.__name__} (tables: {', '.join(sorted(self.tables)) or 'none'})")
+        return table
 
     def axis(self, name: str) -> AxisConfig:
         for a in self.axes:

@@ -31,7 +31,7 @@ class Cia402Face:
         self.rig = rig
         self.axis = axis
         self.node_id = axis.node_id if node_id is None else node_id
-        c = axis.cia402
+        c = axis.settings
         self.rated = rated_torque_mnm if rated_torque_mnm is not None else c.rated_torque_mnm
         self.cpr = counts_per_rev if counts_per_rev is not None else c.counts_per_rev
         self.core = DriveCore(axis.name, params)

@@ -19,7 +19,7 @@ class DbcAxisFace:
     def __init__(self, rig: Any, axis: Any, dbc_path: str, *, params: DriveParams = DriveParams(), period_s: float = 0.01):
         self.rig, self.axis = rig, axis
         db = load_dbc(dbc_path)
-        d = axis.dbc
+        d = axis.settings
         self.tmsg = db.get_message_by_name(d.torque_message)
         self.fmsg = db.get_message_by_name(d.feedback_message)
         self.core = DriveCore(axis.name, params)
@@ -37,7 +37,7 @@ class DbcAxisFace:
             v = self.tmsg.decode(bytes(msg.data), decode_choices=False)
         except Exception:  # noqa: BLE001
             return
-        self.core.command(float(v[self.axis.dbc.torque_signal]), now)
+        self.core.command(float(v[self.axis.settings.torque_signal]), now)
         self.core.feed(now)
         if not self.core.armed and not self.core.errors:
             self.core.armed = True
@@ -53,7 +53,7 @@ class DbcAxisFace:
             self.next_fb = _next(self.next_fb, self.period, now)
             if not self.send_feedback:
                 return
-            d = self.axis.dbc
+            d = self.axis.settings
             k = 1.0 if d.position_unit == "rev" else 2 * math.pi
             name = self.axis.name
             values = {s.name: 0 for s in self.fmsg.signals}

@@ -72,10 +72,10 @@ class EmulatedRig:
 
     def add_odrive(self, axis: Any, **kw: Any) -> OdriveFace:
         if "watchdog_timeout_s" in kw or "feed_on" in kw:
-            kw["params"] = DriveParams(watchdog_timeout_s=kw.pop("watchdog_timeout_s", axis.odrive.watchdog_timeout_s),
+            kw["params"] = DriveParams(watchdog_timeout_s=kw.pop("watchdog_timeout_s", axis.settings.watchdog_timeout_s),
                                        feed_on=kw.pop("feed_on", "setpoints"))
-        kw.setdefault("params", DriveParams(watchdog_timeout_s=axis.odrive.watchdog_timeout_s))
-        o = axis.odrive
+        kw.setdefault("params", DriveParams(watchdog_timeout_s=axis.settings.watchdog_timeout_s))
+        o = axis.settings
         rates = {ep: which for ep, which in ((o.encoder_rate_endpoint, "encoder"), (o.heartbeat_rate_endpoint, "heartbeat"))
                  if ep is not None}
         if rates:
@@ -95,7 +95,7 @@ class EmulatedRig:
         return self.add(Cia402Face(self, axis, **kw))
 
     def add_dbc_axis(self, axis: Any, dbc_path: str, **kw: Any) -> DbcAxisFace:
-        kw.setdefault("period_s", axis.dbc.feedback_period_ms / 1000)
+        kw.setdefault("period_s", axis.settings.feedback_period_ms / 1000)
         return self.add(DbcAxisFace(self, axis, dbc_path, **kw))
 
     def add_strain_board(self, dbc_path: str, **kw: Any) -> StrainBoardFace:
@@ -111,7 +111,7 @@ class EmulatedRig:
             elif axis.profile == "cia402":
                 self.add_cia402(axis, **kw)
             else:
-                self.add_dbc_axis(axis, str(resolve_dbc_path(cfg, axis.dbc.file)), **kw)
+                self.add_dbc_axis(axis, str(resolve_dbc_path(cfg, axis.settings.file)), **kw)
 
     def face(self, name: str) -> Any:
         for f in self.drives:

@@ -52,6 +52,11 @@ class CanopenConfig:
     master_heartbeat_ms: int = 100
 
 
+def _canopen(cfg: GatewayConfig) -> CanopenConfig:
+    """The gateway file's [canopen] table (the loader always sets it when a CiA 402 axis is there)."""
+    return cfg.table_as("canopen", CanopenConfig)
+
+
 class CanopenMaster:
     """Once per bus after every RPDO: SYNC last (drives apply the RPDOs and sample
     their TPDOs, drained at the next cycle), the master heartbeat when due
@@ -92,13 +97,13 @@ class Cia402Profile(DriveProfile):
     @classmethod
     def bus_ids(cls, cfg: GatewayConfig) -> set[int]:
         """NMT, SYNC and the master's heartbeat."""
-        return {0x000, 0x080, 0x700 + cfg.canopen.master_node_id}
+        return {0x000, 0x080, 0x700 + _canopen(cfg).master_node_id}
 
     @classmethod
     def cyclic_frames(cls, a: AxisConfig, cfg: GatewayConfig) -> list[CyclicFrame]:
         """RPDO1 every cycle; TPDO1 and TPDO2 on every SYNC (once per cycle); the
         drive's producer heartbeat (0x1017)."""
-        n, c = a.node_id, a.cia402
+        n, c = a.node_id, a.settings_as(Cia402Config)
         return [CyclicFrame("RPDO1", 0x200 + n, cod.RPDO1.size),
                 CyclicFrame("TPDO1", 0x180 + n, cod.TPDO1.size),
                 CyclicFrame("TPDO2", 0x280 + n, cod.TPDO2.size),
@@ -108,29 +113,29 @@ class Cia402Profile(DriveProfile):
     @classmethod
     def bus_cyclic_frames(cls, cfg: GatewayConfig) -> list[CyclicFrame]:
         """SYNC every cycle (DLC 0, no counter) and the master's heartbeat."""
-        co = cfg.canopen
+        co = _canopen(cfg)
         return [CyclicFrame("SYNC", 0x080, 0),
                 CyclicFrame("master heartbeat", 0x700 + co.master_node_id, 1, co.master_heartbeat_ms / 1000,
                             key=("master_heartbeat_ms",))]
 
     @classmethod
     def watchdogs(cls, a: AxisConfig, cfg: GatewayConfig) -> list[tuple[str, float, tuple]]:
-        ms = a.cia402.rpdo_event_timer_ms
+        ms = a.settings_as(Cia402Config).rpdo_event_timer_ms
         return [] if ms is None else [("RPDO event timer (drive watchdog)", ms / 1000, ("cia402", "rpdo_event_timer_ms"))]
 
     @classmethod
     def check_table(cls, cfg: GatewayConfig, report: Report) -> None:
-        m = cfg.canopen.master_node_id
+        m = _canopen(cfg).master_node_id
         if not 1 <= m <= 127:
             report(("canopen", "master_node_id"), f"master_node_id must be 1..127, got {m}")
-        if not 10 <= cfg.canopen.master_heartbeat_ms <= 60000:
-            report(("canopen", "master_heartbeat_ms"), f"master_heartbeat_ms must be 10..60000, got {cfg.canopen.master_heartbeat_ms}")
+        if not 10 <= _canopen(cfg).master_heartbeat_ms <= 60000:
+            report(("canopen", "master_heartbeat_ms"), f"master_heartbeat_ms must be 10..60000, got {_canopen(cfg).master_heartbeat_ms}")
 
     @classmethod
     def check_axis(cls, a: AxisConfig, cfg: GatewayConfig, report: Report, p: tuple) -> None:
         """A drive-side watchdog is mandatory (consumer heartbeat and/or RPDO event
         timer, docs/hil-can.md 4.3), with a reaction (0x6007 != 0) and sane periods."""
-        c = a.cia402
+        c = a.settings_as(Cia402Config)
         period_s, sft = cfg.period_s, cfg.safety
         if c.consumer_heartbeat_ms is None and c.rpdo_event_timer_ms is None:
             report(p + ("cia402",), "missing drive watchdog: set cia402.consumer_heartbeat_ms and/or cia402.rpdo_event_timer_ms")
@@ -145,7 +150,7 @@ class Cia402Profile(DriveProfile):
                 return
         if c.rpdo_event_timer_ms is not None and not 3 * period_s * 1000 <= c.rpdo_event_timer_ms <= sft.safe_stop_timeout_s * 1000:
             report(p + ("cia402", "rpdo_event_timer_ms"), "RPDO event timer must be >= 3 loop periods and <= safe_stop_timeout_s")
-        if c.consumer_heartbeat_ms is not None and c.consumer_heartbeat_ms < 2 * cfg.canopen.master_heartbeat_ms:
+        if c.consumer_heartbeat_ms is not None and c.consumer_heartbeat_ms < 2 * _canopen(cfg).master_heartbeat_ms:
             report(p + ("cia402", "consumer_heartbeat_ms"), "consumer heartbeat timeout must be >= 2 x canopen.master_heartbeat_ms")
         if a.heartbeat_timeout_s < 2 * c.producer_heartbeat_ms / 1000:
             report(p + ("heartbeat_timeout_s",), f"heartbeat_timeout_s must be >= 2 x the producer heartbeat ({c.producer_heartbeat_ms} ms)")
@@ -168,13 +173,13 @@ class Cia402Profile(DriveProfile):
 
     @classmethod
     def bus_master(cls, cfg: GatewayConfig, tx: Callable[[can.Message], bool]) -> CanopenMaster:
-        return CanopenMaster(cfg.canopen, tx)
+        return CanopenMaster(_canopen(cfg), tx)
 
     def __init__(self, axis: AxisConfig, cfg: GatewayConfig, tx: Callable[[can.Message], bool], shared: dict[str, Any]):
         super().__init__(axis, cfg, tx, shared)
         n = axis.node_id
         self.node = n
-        c = axis.cia402
+        c = self.settings = axis.settings_as(Cia402Config)
         self.rpdo_msg = can.Message(arbitration_id=0x200 + n, data=bytearray(cod.RPDO1.size), is_extended_id=False)
         self.nmt_start = can.Message(arbitration_id=0x000, data=bytes([0x01, n]), is_extended_id=False)
         self._k_pos = axis.direction * TWO_PI / (c.counts_per_rev * axis.gear_ratio)
@@ -243,7 +248,7 @@ class Cia402Profile(DriveProfile):
     # -- blocking start-up over SDO -----------------------------------------------
     def configure(self, network: Any) -> None:
         import canopen
-        c = self.axis.cia402
+        c = self.settings
         node = canopen.RemoteNode(self.node, cod.minimal_od(self.node))
         network.add_node(node)
         node.sdo.RESPONSE_TIMEOUT = 0.5
@@ -281,7 +286,7 @@ class Cia402Profile(DriveProfile):
             self.fail(f"0x6076 motor rated torque is {rated} mN.m on the drive, configured rated_torque_mnm = {c.rated_torque_mnm}")
         write_verify(0x6072, 0, self._max_pm, "max torque")
         write_verify(0x1017, 0, c.producer_heartbeat_ms, "producer heartbeat")
-        m = self.cfg.canopen.master_node_id
+        m = _canopen(self.cfg).master_node_id
         if c.consumer_heartbeat_ms is not None:
             write_verify(0x1016, 1, (m << 16) | c.consumer_heartbeat_ms, "consumer heartbeat (drive watchdog)")
         write_verify(0x6007, 0, c.abort_connection_option, "abort connection option")
@@ -337,7 +342,7 @@ class Cia402Profile(DriveProfile):
         self.tx(self.rpdo_msg)
 
     def startup_step(self, now: float) -> bool:
-        c = self.axis.cia402
+        c = self.settings
         el = now - self._t0
         if self.phase == "nmt":
             self.tx(self.nmt_start)

@@ -58,7 +58,7 @@ class DbcProfile(DriveProfile):
     def can_ids(cls, axis: Any, cfg: GatewayConfig | None = None, report: Report | None = None,
                 path: tuple = ()) -> set[int]:
         """The frame ids of its torque and feedback messages (signal names checked)."""
-        d = axis.dbc
+        d = axis.settings_as(DbcAxisConfig)
         if cfg is None:
             raise ValueError("the DBC profile's ids come from its DBC file: pass the gateway configuration")
         ignore = report or (lambda *a, **k: None)
@@ -71,7 +71,7 @@ class DbcProfile(DriveProfile):
     @classmethod
     def cyclic_frames(cls, a: AxisConfig, cfg: GatewayConfig) -> list[CyclicFrame]:
         """The torque message every cycle, the feedback message every dbc.feedback_period_ms."""
-        d = a.dbc
+        d = a.settings_as(DbcAxisConfig)
         db = load_dbc(resolve_dbc_path(cfg, d.file))
         t, f = db.get_message_by_name(d.torque_message), db.get_message_by_name(d.feedback_message)
         return [CyclicFrame(t.name, t.frame_id, t.length, None, t.is_extended_frame),
@@ -80,16 +80,16 @@ class DbcProfile(DriveProfile):
 
     @classmethod
     def feedback_period(cls, a: AxisConfig, cfg: GatewayConfig) -> tuple[float, tuple] | None:
-        return a.dbc.feedback_period_ms / 1000, ("dbc", "feedback_period_ms")
+        return a.settings_as(DbcAxisConfig).feedback_period_ms / 1000, ("dbc", "feedback_period_ms")
 
     @classmethod
     def watchdogs(cls, a: AxisConfig, cfg: GatewayConfig) -> list[tuple[str, float, tuple]]:
-        wd = a.dbc.drive_watchdog_s
+        wd = a.settings_as(DbcAxisConfig).drive_watchdog_s
         return [] if wd is None else [("device command timeout", wd, ("dbc", "drive_watchdog_s"))]
 
     @classmethod
     def check_axis(cls, a: AxisConfig, cfg: GatewayConfig, report: Report, p: tuple) -> None:
-        d = a.dbc
+        d = a.settings_as(DbcAxisConfig)
         if not d.feedback_period_ms > 0:
             report(p + ("dbc", "feedback_period_ms"), f"dbc.feedback_period_ms must be positive, got {d.feedback_period_ms!r}")
         if d.drive_watchdog_s is None:
@@ -102,7 +102,7 @@ class DbcProfile(DriveProfile):
 
     def __init__(self, axis: AxisConfig, cfg: GatewayConfig, tx: Callable[[can.Message], bool], shared: dict[str, Any]):
         super().__init__(axis, cfg, tx, shared)
-        d = axis.dbc
+        d = self.settings = axis.settings_as(DbcAxisConfig)
         db = load_dbc(resolve_dbc_path(cfg, d.file))
         self.tmsg = db.get_message_by_name(d.torque_message)
         self.fmsg = db.get_message_by_name(d.feedback_message)
@@ -123,7 +123,7 @@ class DbcProfile(DriveProfile):
         return {self.fmsg.frame_id}
 
     def on_frame(self, msg: can.Message, now: float) -> None:
-        d = self.axis.dbc
+        d = self.settings
         try:
             values = self.fmsg.decode(bytes(msg.data), decode_choices=False, allow_truncated=False)
         except Exception:  # noqa: BLE001 - cantools DecodeError and friends: a malformed frame
@@ -145,7 +145,7 @@ class DbcProfile(DriveProfile):
         if not math.isfinite(tau_motor):
             tau_motor = 0.0
         v = self._tx_values
-        v[self.axis.dbc.torque_signal] = tau_motor
+        v[self.settings.torque_signal] = tau_motor
         if self._tx_counter:
             v[self._tx_counter] = self._tx_count
             self._tx_count = (self._tx_count + 1) % (1 << self._tx_bits)

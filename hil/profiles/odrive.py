@@ -80,7 +80,7 @@ class OdriveProfile(DriveProfile):
     def check_axis(cls, a: AxisConfig, cfg: GatewayConfig, report: Report, p: tuple) -> None:
         """docs/hil-can.md 8.3 validation rules: the drive-side watchdog is mandatory and
         between 3 loop periods and the safe-stop timeout; timeouts >= 2 frame periods."""
-        o = a.odrive
+        o = a.settings_as(OdriveConfig)
         period_s = cfg.period_s
         if o.watchdog_timeout_s is None:
             report(p + ("odrive",), "missing odrive.watchdog_timeout_s: the drive-side watchdog is the last line of defence",
@@ -115,7 +115,7 @@ class OdriveProfile(DriveProfile):
         """Set_Input_Torque every cycle (from the loop), Encoder_Estimates and Heartbeat
         at the drive's configured rates (axis.config.can.*_msg_rate_ms); every other
         cyclic message of the drive must be off (docs/hardware.md)."""
-        o, n = a.odrive, a.node_id
+        o, n = a.settings_as(OdriveConfig), a.node_id
         return [CyclicFrame("Set_Input_Torque", oc.frame_id(n, oc.SET_INPUT_TORQUE), oc.TORQUE_STRUCT.size),
                 CyclicFrame("Encoder_Estimates", oc.frame_id(n, oc.ENCODER_ESTIMATES), oc.ENCODER_STRUCT.size,
                             o.expect_encoder_ms / 1000, key=("odrive", "expect_encoder_ms")),
@@ -124,15 +124,16 @@ class OdriveProfile(DriveProfile):
 
     @classmethod
     def feedback_period(cls, a: AxisConfig, cfg: GatewayConfig) -> tuple[float, tuple] | None:
-        return a.odrive.expect_encoder_ms / 1000, ("odrive", "expect_encoder_ms")
+        return a.settings_as(OdriveConfig).expect_encoder_ms / 1000, ("odrive", "expect_encoder_ms")
 
     @classmethod
     def watchdogs(cls, a: AxisConfig, cfg: GatewayConfig) -> list[tuple[str, float, tuple]]:
-        wd = a.odrive.watchdog_timeout_s
+        wd = a.settings_as(OdriveConfig).watchdog_timeout_s
         return [] if wd is None else [("drive watchdog (axis.config.watchdog_timeout)", wd, ("odrive", "watchdog_timeout_s"))]
 
     def __init__(self, axis: AxisConfig, cfg: GatewayConfig, tx: Callable[[can.Message], bool], shared: dict[str, Any]):
         super().__init__(axis, cfg, tx, shared)
+        self.settings = axis.settings_as(OdriveConfig)
         if "odrive_codec" not in shared:
             shared["odrive_codec"] = oc.OdriveCodec()
         self.codec: oc.OdriveCodec = shared["odrive_codec"]
@@ -228,18 +229,18 @@ class OdriveProfile(DriveProfile):
 
     # -- start-up stepper ----------------------------------------------------
     def startup_begin(self, now: float, verify: bool) -> None:
-        rates = self.axis.odrive.rate_writes()
+        rates = self.settings.rate_writes()
         self.phase = ("rates_send" if rates and not self.rates_set else "observe") if verify else "arm_send"
         self._t0 = now
         self._hb0, self._fb0 = self.state.hb_count, self.state.fb_count
         self.state.drive_ready = False
 
     def _observe_window(self) -> float:
-        o = self.axis.odrive
+        o = self.settings
         return max(3.5 * o.expect_heartbeat_ms, 5 * o.expect_encoder_ms) / 1000.0
 
     def startup_step(self, now: float) -> bool:
-        o = self.axis.odrive
+        o = self.settings
         st = self.state
         el = now - self._t0
         if self.phase == "rates_send":

@@ -86,7 +86,7 @@ def test_out_of_range_feedback_is_refused_for_every_profile(make_cfg):
     # int32 counts cannot be NaN; 2^31 - 1 counts at 65536 counts/rev is 2.1e5 rad, so bound at 1e5 rad
     axis = dataclasses.replace(cfg.axes[0], feedback_max_position_rad=1e5)
     co = make_profile(axis, cfg, lambda m: True, {})
-    n, cpr = axis.node_id, axis.cia402.counts_per_rev
+    n, cpr = axis.node_id, axis.settings.counts_per_rev
     co.on_frame(_tpdo1(n, cpr), 1.0)
     assert co.state.q == pytest.approx(TWO_PI)
     co.on_frame(_tpdo2(n, round(202 / TWO_PI * cpr)), 1.1)                 # 202 rad/s

@@ -38,10 +38,34 @@ def test_examples_load(tmp_path, profile):
     assert [a.name for a in cfg.axes] == ["wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr"]
     assert cfg.axes[1].direction == -1 and cfg.axes[0].torque_port == "D1.tau_left"
     if profile == "odrive":
-        assert cfg.axes[0].odrive.watchdog_timeout_s == 0.1
+        assert cfg.axes[0].settings.watchdog_timeout_s == 0.1
     else:
-        assert cfg.axes[0].cia402.rated_torque_mnm == 1000 and cfg.axes[2].node_id == 0x23
+        assert cfg.axes[0].settings.rated_torque_mnm == 1000 and cfg.axes[2].node_id == 0x23
 
+
+
+def test_profile_settings_are_declared_fields_read_typed(tmp_path):
+    # No __getattr__: what a configuration holds is its declared fields (readers and type
+    # checkers see them); a profile's section and table are read typed, and a read of the
+    # wrong kind names the axis and its profile, or the tables there are.
+    import dataclasses
+
+    from cfmmr.hil.config import AxisConfig, GatewayConfig
+    from cfmmr.hil.profiles.cia402 import CanopenConfig, Cia402Config
+    from cfmmr.hil.profiles.odrive import OdriveConfig
+
+    assert "__getattr__" not in vars(AxisConfig) and "__getattr__" not in vars(GatewayConfig)
+    cfg, _ = load_text(tmp_path, config_text("cia402"))
+    axis = cfg.axes[0]
+    assert {"section", "settings"} <= {f.name for f in dataclasses.fields(axis)}
+    assert axis.settings_as(Cia402Config).rated_torque_mnm == 1000
+    assert cfg.table_as("canopen", CanopenConfig) is cfg.tables["canopen"]
+    with pytest.raises(AttributeError):
+        axis.cia402   # noqa: B018 (the section is no attribute of its own any more)
+    with pytest.raises(TypeError, match="axis 'wheel_fl' \\(cia402\\) has no OdriveConfig settings"):
+        axis.settings_as(OdriveConfig)
+    with pytest.raises(KeyError, match="no \\[odrive\\] table of OdriveConfig \\(tables: canopen\\)"):
+        cfg.table_as("odrive", OdriveConfig)
 
 def test_unknown_profile_is_located_with_hint(tmp_path):
     text = config_text("odrive", {'name = "wheel_fr"\n': 'name = "wheel_fr"\nprofile = "odrive_cansimpel"\n'})

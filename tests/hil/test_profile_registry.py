@@ -54,16 +54,16 @@ class TinyProfile(DriveProfile):
 
     @classmethod
     def bus_ids(cls, cfg):
-        return {cfg.tinybus.tick_id}
+        return {cfg.table_as("tinybus", TinyBus).tick_id}
 
     @classmethod
     def check_axis(cls, axis, cfg, report, path):
-        if not 0 < axis.tiny.scale <= 100:
-            report(path + ("tiny", "scale"), f"tiny.scale must be in (0, 100], got {axis.tiny.scale}")
+        if not 0 < axis.settings_as(TinySettings).scale <= 100:
+            report(path + ("tiny", "scale"), f"tiny.scale must be in (0, 100], got {axis.settings_as(TinySettings).scale}")
 
     @classmethod
     def bus_master(cls, cfg, tx):
-        return TinyTick(cfg.tinybus, tx)
+        return TinyTick(cfg.table_as("tinybus", TinyBus), tx)
 
     def __init__(self, axis, cfg, tx, shared):
         super().__init__(axis, cfg, tx, shared)
@@ -84,7 +84,7 @@ class TinyProfile(DriveProfile):
         return self.state.fb_count > 0
 
     def write(self, tau_motor, now):
-        struct.pack_into("<f", self.msg.data, 0, tau_motor * self.axis.tiny.scale)
+        struct.pack_into("<f", self.msg.data, 0, tau_motor * self.axis.settings_as(TinySettings).scale)
         self.tx(self.msg)
 
     def estop(self, now):
@@ -132,7 +132,7 @@ def test_registered_profile_is_configured_from_a_gateway_file(tiny, tmp_path):
     p.write_text(TEXT.replace("CHANNEL", f"tiny-{id(p)}"))
     cfg = load_gateway_config(p)
     a = cfg.axes[0]
-    assert a.profile == "tiny" and a.tiny == TinySettings(scale=4.0) and cfg.tinybus.tick_id == 0x7E1
+    assert a.profile == "tiny" and a.settings == TinySettings(scale=4.0) and cfg.table_as("tinybus", TinyBus).tick_id == 0x7E1
     assert can_ids(a, cfg) == {0x103, 0x183}
 
 

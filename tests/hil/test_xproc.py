@@ -80,7 +80,7 @@ def test_f24_gateway_sigkill_drives_disarm_on_their_watchdog(tmp_path):
     rig_cfg = tmp_path / "rig.toml"
     rig_cfg.write_text(text)
     cfg = load_gateway_config(rig_cfg)
-    assert cfg.axes[0].odrive.watchdog_timeout_s == WD
+    assert cfg.axes[0].settings.watchdog_timeout_s == WD
     rig_bus = can.Bus(interface="virtual", channel=channel)
     hub_bus = can.Bus(interface="virtual", channel=channel)
     hub = SlcanTcpHub(hub_bus)
