@@ -29,9 +29,10 @@ odrive.watchdog_timeout_s = 0.1 # dotted keys keep line numbers exact
 
 Each drive profile owns its settings section (``odrive.*``, ``cia402.*``, ``dbc.*``),
 any top-level table (``[canopen]``), node-id range, CAN ids and rules: they live in
-its module (hil/profiles/, registry in profiles/base.py), this loader only calls
-them. Limits have physical upper bounds (``LIMITS``), so no finite but absurd value
-(a torque limit of 1e39 N.m) reaches a codec.
+its module (hil/profiles/, or another package's: entry points of the group
+``cfmmr.drive_profile``, hil/profiles/base.py), this loader only calls them. Limits
+have physical upper bounds (``LIMITS``), so no finite but absurd value (a torque
+limit of 1e39 N.m) reaches a codec.
 
 Validation (every error at once, nothing is armed on error): unknown keys and
 profiles, missing bus interface/channel, duplicate node ids, CAN-id overlaps
@@ -87,9 +88,9 @@ _TOP_KEYS = {"gateway", "realtime", "safety", "bus", "defaults", "axis", "signal
 
 
 def _profiles() -> dict[str, type]:
-    """Every registered profile class by name (imports the built-in modules)."""
-    from .profiles.base import profile_class, profile_names
-    return {n: profile_class(n) for n in profile_names()}
+    """Every installed profile class that loads, by name (imports their modules)."""
+    from .profiles.base import loadable_profiles
+    return loadable_profiles()[0]
 
 
 def _dc_fields(cls) -> dict[str, Any]:
@@ -267,7 +268,7 @@ def _build(ld: _Loader, data: Mapping[str, Any], file: str) -> GatewayConfig | N
 def _axis(ld: _Loader, raw: Mapping[str, Any], own: Mapping[str, Any], i: int, buses: Mapping[str, BusConfig],
           classes: Mapping[str, type], sections: Mapping[str, type], defaults: Mapping[str, Any]) -> AxisConfig:
     """One [[axis]] (``raw``: merged with [defaults.axis]; ``own``: as written in the axis)."""
-    from .profiles.base import canonical_name
+    from .profiles.base import canonical_name, installed_hint, loadable_profiles
     path = ("axis", i)
     name = raw.get("name")
     if not isinstance(name, str) or not name:
@@ -276,9 +277,13 @@ def _axis(ld: _Loader, raw: Mapping[str, Any], own: Mapping[str, Any], i: int, b
     given = raw.get("profile", "")
     profile = canonical_name(str(given))
     cls = classes.get(profile)
-    if cls is None:
+    broken = loadable_profiles()[1].get(profile) if cls is None else None
+    if broken is not None:
+        ld.err(path + ("profile",), str(broken), "fix or uninstall that package")
+    elif cls is None:
         hints = [h for h in (c.hint(str(given)) for c in classes.values()) if h]
-        hint = hints[0] if hints else (did_you_mean(str(given), classes) or f"one of {', '.join(classes)}")
+        near = did_you_mean(str(given), classes)
+        hint = hints[0] if hints else f"{near + '; ' if near else ''}{installed_hint()}"
         ld.err(path + ("profile",), f"unknown profile {given!r}", hint)
     for key in raw:
         if key in _AXIS_KEYS:
@@ -354,15 +359,14 @@ def can_ids(axis: Any, cfg: GatewayConfig | None = None) -> set[int]:
 
 
 def _validate(ld: _Loader, cfg: GatewayConfig) -> None:
-    from .profiles.base import profile_class
     period_s = cfg.period_s
     names: dict[str, int] = {}
     for i, a in enumerate(cfg.axes):
         if a.name in names:
             ld.err(("axis", i, "name"), f"duplicate axis name {a.name!r}", f"first defined as axis [{names[a.name]}]")
         names.setdefault(a.name, i)
-    known = [(i, a, profile_class(a.profile)) for i, a in enumerate(cfg.axes) if a.section is not None
-             or _registered(a.profile)]
+    classes = _profiles()
+    known = [(i, a, classes[a.profile]) for i, a in enumerate(cfg.axes) if a.profile in classes]
     # Duplicate node ids, then id overlaps between everything that claims ids on a bus.
     claims: dict[tuple[str, int], tuple[str, tuple]] = {}
     seen_nodes: dict[tuple[str, str, int], int] = {}
@@ -401,11 +405,6 @@ def _validate(ld: _Loader, cfg: GatewayConfig) -> None:
         if a.feedback_timeout_s < 2 * period_s:
             ld.err(p + ("feedback_timeout_s",), f"feedback_timeout_s = {a.feedback_timeout_s} s is under 2 loop periods")
         cls.check_axis(a, cfg, ld.err, p)
-
-
-def _registered(name: str) -> bool:
-    from .profiles.base import profile_names
-    return name in profile_names()
 
 
 def _claim(ld, claims, bus, ids, owner, path, allow_same_owner_msg=False) -> None:

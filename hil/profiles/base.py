@@ -1,6 +1,7 @@
 """The one small interface every drive backend implements (like python-can's
-``BusABC``), and the registry of backends (like python-can's ``BACKENDS``): the
-gateway and the configuration loader only ever talk to :class:`DriveProfile`.
+``BusABC``), and the registry of backends (entry points, as python-can loads its
+``can.interface`` backends): the gateway and the configuration loader only ever
+talk to :class:`DriveProfile`.
 
 A profile owns one axis: it decodes that axis' frames into :class:`AxisState`
 (wheel-side SI units, host monotonic arrival times, docs/hil-can.md 2.6), encodes its
@@ -16,8 +17,11 @@ top-level table (``table``/``Table``, e.g. CiA 402's ``[canopen]``), its node-id
 range, the CAN ids it uses, its validation rules, blocking per-bus set-up
 (``configure_bus``) and per-bus cyclic duties after every axis has written
 (``bus_master``: CiA 402 SYNC last and the master heartbeat). A new profile is
-one module: subclass, decorate with :func:`register_profile` (or add it to
-``BACKENDS`` for lazy import); tests/hil/test_profile_registry.py shows one.
+one module: subclass, and declare it as an entry point of the group
+``cfmmr.drive_profile`` in its package (:data:`GROUP`; cfmmr's own three are in its
+pyproject.toml), or decorate it with :func:`register_profile` in a running process.
+tests/hil/test_profile_entry_points.py installs a profile package and drives it;
+tests/hil/test_profile_registry.py registers one in-process.
 
 Every profile's decoded feedback goes through :meth:`DriveProfile.accept_feedback`:
 a non-finite or out-of-range reading (``feedback_max_speed_rad_s``,
@@ -27,10 +31,10 @@ FMU input nor refreshes the staleness or frozen-payload timers
 """
 from __future__ import annotations
 
-import importlib
 import math
-from dataclasses import dataclass
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from importlib import metadata
 from typing import TYPE_CHECKING, Any, Callable, ClassVar
 
 import can
@@ -280,17 +284,33 @@ class DriveProfile(ABC):
 
 
 # --------------------------------------------------------------------------- #
-# Registry (as python-can's can.interfaces.BACKENDS: name -> (module, class),   #
-# imported on first use; register_profile adds classes defined anywhere).      #
+# Registry (as python-can loads its ``can.interface`` backends): every installed #
+# entry point of the group ``cfmmr.drive_profile`` (name -> "module:Class"),    #
+# imported on first use; register_profile adds classes defined anywhere.        #
 # --------------------------------------------------------------------------- #
 
-BACKENDS: dict[str, tuple[str, str]] = {
-    "odrive_cansimple": (".odrive", "OdriveProfile"),      # modules relative to this package
-    "cia402": (".cia402", "Cia402Profile"),
-    "dbc": (".dbc", "DbcProfile"),
-}
+#: The entry-point group of drive profiles. cfmmr's own (hil/profiles/) are declared
+#: in its pyproject.toml; a site-specific drive lives in a package of its own that
+#: declares ``[project.entry-points."cfmmr.drive_profile"] <name> = "module:Class"``
+#: (tests/hil/test_profile_entry_points.py installs one).
+GROUP = "cfmmr.drive_profile"
+
 _CLASSES: dict[str, type[DriveProfile]] = {}
-_ALIASES: dict[str, str] = {"odrive_cansimple@0.6": "odrive_cansimple"}
+_ALIASES: dict[str, str] = {}
+_BROKEN: dict[str, "ProfileLoadError"] = {}     # an entry point is tried once per process
+_installed: dict[str, metadata.EntryPoint] | None = None
+
+
+class UnknownProfileError(KeyError):
+    """A profile name that neither an installed entry point nor register_profile gives."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+class ProfileLoadError(ImportError):
+    """An installed ``cfmmr.drive_profile`` entry point that does not load into a
+    DriveProfile subclass; the message names the entry point and its package."""
 
 
 def register_profile(cls: type[DriveProfile]) -> type[DriveProfile]:
@@ -305,23 +325,91 @@ def register_profile(cls: type[DriveProfile]) -> type[DriveProfile]:
     return cls
 
 
+def installed_profiles() -> dict[str, metadata.EntryPoint]:
+    """The ``cfmmr.drive_profile`` entry points by name, read once per process (the
+    first on sys.path wins a name, as for imports)."""
+    global _installed
+    if _installed is None:
+        found: dict[str, metadata.EntryPoint] = {}
+        for ep in metadata.entry_points(group=GROUP):
+            found.setdefault(ep.name, ep)
+        _installed = found
+    return _installed
+
+
 def profile_names() -> list[str]:
-    return sorted(set(BACKENDS) | set(_CLASSES))
+    return sorted(set(installed_profiles()) | set(_CLASSES))
 
 
 def canonical_name(name: str) -> str:
+    """``name``, or the profile it is an alias of (``aliases`` of a class, so every
+    installed profile is loaded to resolve a name that is none of theirs)."""
+    if name in _CLASSES or name in installed_profiles():
+        return name
+    if name not in _ALIASES:
+        loadable_profiles()
     return _ALIASES.get(name, name)
 
 
+def _package(ep: metadata.EntryPoint) -> str:
+    dist = getattr(ep, "dist", None)
+    return f"package {dist.name} {dist.version}" if dist is not None else "an unknown package"
+
+
+def _load(name: str) -> type[DriveProfile]:
+    ep = installed_profiles()[name]
+    where = f"drive profile {name!r} (entry point {ep.name} = {ep.value!r} of {_package(ep)}, group {GROUP})"
+    try:
+        cls = ep.load()
+    except Exception as exc:  # noqa: BLE001 (any import-time failure of a third-party module)
+        raise ProfileLoadError(f"{where} cannot be loaded: {type(exc).__name__}: {exc}") from exc
+    if not (isinstance(cls, type) and issubclass(cls, DriveProfile)):
+        raise ProfileLoadError(f"{where} is {cls!r}, not a DriveProfile subclass")
+    if cls.profile != name:
+        raise ProfileLoadError(f"{where}: its class says profile = {cls.profile!r}; the two must agree")
+    try:
+        return register_profile(cls)
+    except ValueError as exc:
+        raise ProfileLoadError(f"{where}: {exc}") from exc
+
+
 def profile_class(name: str) -> type[DriveProfile]:
-    """The class registered for ``name`` (or an alias); KeyError if there is none."""
+    """The class for ``name`` (or an alias). UnknownProfileError (a KeyError) lists
+    the installed ones; ProfileLoadError names a broken entry point's package."""
     name = canonical_name(name)
     cls = _CLASSES.get(name)
-    if cls is None:
-        module, attr = BACKENDS[name]          # KeyError: unknown profile
-        cls = getattr(importlib.import_module(module, __package__), attr)
-        _CLASSES[name] = cls
-    return cls
+    if cls is not None:
+        return cls
+    if name not in installed_profiles():
+        raise UnknownProfileError(f"unknown drive profile {name!r}; {installed_hint()}")
+    if name in _BROKEN:
+        raise _BROKEN[name]
+    try:
+        return _load(name)
+    except ProfileLoadError as exc:
+        _BROKEN[name] = exc
+        raise
+
+
+def installed_hint() -> str:
+    """Which profiles there are, for an error message."""
+    names = profile_names()
+    if names:
+        return "installed: " + ", ".join(names)
+    return (f"no drive profile is installed (cfmmr's own are entry points of group {GROUP} "
+            f"in its package metadata: reinstall it, e.g. pip install -e .)")
+
+
+def loadable_profiles() -> tuple[dict[str, type[DriveProfile]], dict[str, ProfileLoadError]]:
+    """(every profile class that loads, by name; the error of every one that does not)."""
+    classes: dict[str, type[DriveProfile]] = {}
+    broken: dict[str, ProfileLoadError] = {}
+    for n in profile_names():
+        try:
+            classes[n] = profile_class(n)
+        except ProfileLoadError as exc:
+            broken[n] = exc
+    return classes, broken
 
 
 def make_profile(axis: "AxisConfig", cfg: "GatewayConfig", tx: Callable[[can.Message], bool],
