@@ -9,6 +9,7 @@ One import package over the project's top-level folders (pyproject.toml maps the
 - cfmmr.orchestrator: scenarios, master algorithm, results, campaigns, CLI
 - cfmmr.hil:          CAN gateway, drive profiles, safety chain, emulated drives
 - cfmmr.scenarios:    the packaged scenario files (``builtin:table1/test3``)
+- cfmmr.extras:       the optional extras ([dask], [libcosim], [plot]) and the one check of each
 
 Code inside the package imports its siblings relatively, so that an FMU can carry
 it under a name of its own (see cfmmr.fmus.python_fmu) without meeting another copy.

@@ -144,6 +144,9 @@ def run_campaign(trials: Sequence[Trial], out_root: Path, *, workers: int | None
         if todo:
             fmu = str(fmu_dir) if fmu_dir else None
             if dask_address:
+                from ..extras import require
+
+                require("dask", "a campaign on Dask")
                 from .campaign_dask import run_dask
 
                 run_dask(todo, str(out_root), fmu, dask_address, record, recording=recording,

@@ -66,8 +66,13 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_main", None):
         parser.print_help()
         return 0 if argv is None and len(sys.argv) == 1 else 2
+    from ..extras import MissingExtraError
+
     try:
         return int(args._main(args) or 0)
+    except MissingExtraError as exc:   # cfmmr/extras.py: an optional extra is not installed
+        print(exc, file=sys.stderr)
+        return 2
     except KeyboardInterrupt:   # a command without its own handling of SIGINT
         print(f"cfmmr {args.command}: interrupted by SIGINT", file=sys.stderr)
         return 130

@@ -113,6 +113,13 @@ def _main(args: argparse.Namespace, out: Path) -> int:
     if args.workers is not None and args.workers < 1:
         print("cfmmr campaign: --workers must be >= 1", file=sys.stderr)
         return 2
+    # the extras it will need, before any trial runs (MissingExtraError: exit 2, orchestrator/cli.py)
+    from ..extras import require
+
+    if args.dask:
+        require("dask", "cfmmr campaign --dask")
+    if args.what == "table1":
+        require("plot", "cfmmr campaign table1 (its Fig. 6 panels)")
     low, high = campaign.seed_values(args.first_seed)[0], campaign.seed_values(args.first_seed + args.trials - 1)[-1]
     if low < INT32[0] or high > INT32[1]:
         print(f"cfmmr campaign: --first-seed {args.first_seed} with --trials {args.trials} sets seed variables "

@@ -23,7 +23,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from ..extras import require
     from .plot import plot_run
+
+    require("plot", "cfmmr plot")   # MissingExtraError: exit 2 (orchestrator/cli.py)
 
     if not args.run.exists():
         print(f"cfmmr plot: {args.run}: no such folder", file=sys.stderr)

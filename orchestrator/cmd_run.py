@@ -108,6 +108,10 @@ def main(args: argparse.Namespace) -> int:
     from .problems import ScenarioError
     from .slave import SlaveError
 
+    if args.engine == "libcosim":
+        from ..extras import require
+
+        require("libcosim", "cfmmr run --engine libcosim")   # exit 2 (orchestrator/cli.py)
     try:
         scenario = _load(args)
     except ScenarioError as exc:

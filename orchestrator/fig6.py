@@ -17,6 +17,8 @@ from typing import Sequence
 
 import numpy as np
 
+from ..extras import require
+
 FIG6_TIMES = (4.0, 12.0, 60.0)
 
 
@@ -50,6 +52,7 @@ def write_fig6(run_dir: Path | str, out_path: Path | str, times: Sequence[float]
                title: str | None = None) -> Path | None:
     """Fig. 6 of the run in run_dir into out_path; None (nothing written) if the run
     lacks the axle poses or covers none of `times`."""
+    require("plot", "Fig. 6 (orchestrator/fig6.py)")
     import matplotlib
 
     matplotlib.use("Agg")

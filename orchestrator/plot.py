@@ -29,6 +29,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..components.angles import wrap_angles
+from ..extras import require
 from .metrics import DEFAULT_SIGNALS, final_errors
 
 DEFAULT_TIMES = (4.0, 12.0, 60.0)
@@ -128,6 +129,7 @@ def _plot_path(cols: Mapping[str, np.ndarray], sig: Mapping[str, str], r_w: floa
     label on the wheels); below the path, one small panel per instant shows that
     instant alone at one common scale, so that no instant hides another even where
     the robot stands still (t = 12 s and 60 s of a regulation task)."""
+    require("plot", "plotting (orchestrator/plot.py)")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -259,6 +261,7 @@ def fig6_panels(run_dir: Path | str, out_path: Path | str, times: Sequence[float
 def plot_run(run_dir: Path | str, times: Sequence[float] = DEFAULT_TIMES,
              signal_map: Mapping[str, str] | None = None) -> tuple[list[Path], list[str]]:
     """Write the PNGs of `run_dir` into run_dir/plots; return (written files, skip messages)."""
+    require("plot", "plotting (orchestrator/plot.py)")
     import matplotlib
 
     matplotlib.use("Agg")

@@ -78,6 +78,9 @@ _last_error = libcosim_c.last_error
 def run_libcosim(scenario: "Scenario", *, out_dir: Path | None = None, quiet: bool = False,
                  algorithm: str | None = None, record_every: int = 1) -> RunResult:
     """Run `scenario` on libcosim; see the module docstring."""
+    from ...extras import require
+
+    require("libcosim", "the libcosim engine")
     from fmpy import read_model_description
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
