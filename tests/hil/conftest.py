@@ -104,3 +104,47 @@ def harness(make_cfg):
     yield make
     for h in made:
         h.close()
+
+
+def drive_one_setpoint(cfg, channel: str, feedback_id: int, q: float = 0.5, tau_wheel: float = 0.2):
+    """The gateway on ``cfg`` (one axis, bus "main") against a scripted device on the
+    ``virtual`` channel that answers every cycle with position ``q`` (float32, at
+    ``feedback_id``): start-up under a manual clock, then one cycle writing ``tau_wheel``.
+    Returns (mode after start-up, the axis' q then, [(id, float32 of bytes 0-3 or None)] of
+    that cycle's frames, the applied wheel torque). Also run by
+    tests/hil/test_profile_entry_points.py in a fresh interpreter."""
+    import struct
+
+    import can
+
+    from cfmmr.hil.gateway import Gateway, run_startup
+    from cfmmr.hil.rt import ManualClock
+
+    device = can.Bus(interface="virtual", channel=channel)
+    gw_bus = can.Bus(interface="virtual", channel=channel)
+    clock = ManualClock()
+    try:
+        with Gateway(cfg, clock=clock, buses={"main": gw_bus}) as gw:
+            gw.configure()
+            gw.activate()
+
+            def advance():
+                clock.advance(cfg.period_s)
+                device.send(can.Message(arbitration_id=feedback_id, data=struct.pack("<f", q),
+                                        is_extended_id=False))
+            run_startup(gw, advance)
+            mode, q_started = gw.mode, gw.profiles[0].state.q
+            while device.recv(0.0) is not None:
+                pass
+            advance()
+            gw.poll()
+            gw.tau_cmd[0] = tau_wheel
+            gw.write()
+            frames = []
+            while (m := device.recv(0.0)) is not None:
+                value = struct.unpack("<f", bytes(m.data[:4]))[0] if len(m.data) >= 4 else None
+                frames.append((m.arbitration_id, value))
+            return mode, q_started, frames, gw.tau_applied[0]
+    finally:
+        device.shutdown()
+        gw_bus.shutdown()

@@ -16,6 +16,7 @@ import textwrap
 import zipfile
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[2]
 DIST, VERSION = "cfmmr-site-tiny", "0.1"
 
 PROFILE = '''
@@ -103,44 +104,17 @@ sitetiny.scale = 4.0
 
 # Runs in a fresh interpreter that finds the installed package on PYTHONPATH.
 DRIVE = r'''
-import json, struct, sys
+import json, sys
 from pathlib import Path
-import can
 from cfmmr.hil.config import GatewayConfigError, load_gateway_config
-from cfmmr.hil.gateway import Gateway, run_startup
 from cfmmr.hil.profiles.base import installed_profiles
-from cfmmr.hil.rt import ManualClock
-from cfmmr.hil.safety import Mode
+from tests.hil.conftest import drive_one_setpoint
 
 folder, channel = Path(sys.argv[1]), sys.argv[2]
 out = {"installed": {n: ep.dist.name for n, ep in installed_profiles().items()}}
-cfg = load_gateway_config(folder / "gw_sitetiny.toml")
-device = can.Bus(interface="virtual", channel=channel)
-gw_bus = can.Bus(interface="virtual", channel=channel)
-clock = ManualClock()
-try:
-    with Gateway(cfg, clock=clock, buses={"main": gw_bus}) as gw:
-        gw.configure()
-        gw.activate()
-
-        def advance():
-            clock.advance(cfg.period_s)
-            device.send(can.Message(arbitration_id=0x1A3, data=struct.pack("<f", 0.5), is_extended_id=False))
-        run_startup(gw, advance)
-        out["mode"], out["q"] = gw.mode.name, gw.profiles[0].state.q
-        while device.recv(0.0) is not None:
-            pass
-        advance()
-        gw.poll()
-        gw.tau_cmd[0] = 0.2
-        gw.write()
-        frames = []
-        while (m := device.recv(0.0)) is not None:
-            frames.append((m.arbitration_id, struct.unpack("<f", bytes(m.data[:4]))[0]))
-        out["frames"], out["applied"] = frames, gw.tau_applied[0]
-finally:
-    device.shutdown()
-    gw_bus.shutdown()
+mode, out["q"], out["frames"], out["applied"] = drive_one_setpoint(
+    load_gateway_config(folder / "gw_sitetiny.toml"), channel, 0x1A3, q=0.5, tau_wheel=0.2)
+out["mode"] = mode.name
 for name in ("nosuchdrive", "sitebroken"):
     try:
         load_gateway_config(folder / f"gw_{name}.toml")
@@ -187,9 +161,10 @@ def test_an_installed_profile_package_is_driven_through_the_gateway(tmp_path):
         if name != "sitetiny":
             text = text.replace("sitetiny.scale = 4.0\n", "")
         (tmp_path / f"gw_{name}.toml").write_text(text)
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
+    # the installed package and this checkout (for tests.hil.conftest) on the path
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), str(ROOT), os.environ.get("PYTHONPATH", "")])}
     proc = subprocess.run([sys.executable, "-c", DRIVE, str(tmp_path), channel],
-                          capture_output=True, text=True, env=env, timeout=300)
+                          capture_output=True, text=True, env=env, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
 

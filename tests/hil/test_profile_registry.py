@@ -11,11 +11,10 @@ import can
 import pytest
 
 from cfmmr.hil.config import GatewayConfigError, can_ids, load_gateway_config
-from cfmmr.hil.gateway import Gateway, run_startup
 from cfmmr.hil.profiles import base
 from cfmmr.hil.profiles.base import DriveProfile, profile_class, profile_names, register_profile
-from cfmmr.hil.rt import ManualClock
 from cfmmr.hil.safety import Mode
+from tests.hil.conftest import drive_one_setpoint
 
 
 @dataclass(frozen=True)
@@ -157,33 +156,9 @@ def test_registered_profile_runs_on_the_gateway(tiny, tmp_path):
     channel = f"tiny-run-{id(tmp_path)}"
     p = tmp_path / "gw.toml"
     p.write_text(TEXT.replace("CHANNEL", channel))
-    cfg = load_gateway_config(p)
-    device = can.Bus(interface="virtual", channel=channel)
-    gw_bus = can.Bus(interface="virtual", channel=channel)
-    clock = ManualClock()
-    try:
-        with Gateway(cfg, clock=clock, buses={"main": gw_bus}) as gw:
-            gw.configure()
-            gw.activate()
-
-            def advance():
-                clock.advance(cfg.period_s)
-                device.send(can.Message(arbitration_id=0x183, data=struct.pack("<f", 0.5), is_extended_id=False))
-            run_startup(gw, advance)
-            assert gw.mode == Mode.ACTIVE and gw.profiles[0].state.q == 0.5
-            while device.recv(0.0) is not None:
-                pass
-            advance()
-            gw.poll()
-            gw.tau_cmd[0] = 0.2
-            gw.write()
-            frames = []
-            while (m := device.recv(0.0)) is not None:
-                frames.append(m)
-            # wheel 0.2 N.m -> motor 0.1 N.m (gear 2) -> device units x 4 = 0.4, then the bus duty last
-            assert [m.arbitration_id for m in frames] == [0x103, 0x7E1]
-            assert struct.unpack("<f", bytes(frames[0].data))[0] == pytest.approx(0.4, rel=1e-7)
-            assert math.isclose(gw.tau_applied[0], 0.2)
-    finally:
-        device.shutdown()
-        gw_bus.shutdown()
+    mode, q, frames, applied = drive_one_setpoint(load_gateway_config(p), channel, 0x183, q=0.5, tau_wheel=0.2)
+    assert mode == Mode.ACTIVE and q == 0.5
+    # wheel 0.2 N.m -> motor 0.1 N.m (gear 2) -> device units x 4 = 0.4, then the bus duty last
+    assert [cid for cid, _ in frames] == [0x103, 0x7E1]
+    assert frames[0][1] == pytest.approx(0.4, rel=1e-7)
+    assert math.isclose(applied, 0.2)
