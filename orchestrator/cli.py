@@ -20,7 +20,7 @@ _ROOT_PACKAGE = __package__.split(".")[0]
 COMMANDS: list[tuple[str, str, str]] = [
     ("run", "orchestrator.cmd_run", "run a scenario (default: the built-in one)"),
     ("validate", "orchestrator.cmd_validate", "check a scenario without running it"),
-    ("build", "fmus.build", "build the four FMUs"),
+    ("build", "fmus.cmd_build", "build the four FMUs"),
     ("info", "orchestrator.cmd_info", "show an FMU's interface"),
     ("plot", "orchestrator.cmd_plot", "plot a run folder"),
     ("export-ssp", "orchestrator.cmd_export_ssp", "export a scenario as SSP 1.0"),
@@ -66,8 +66,13 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "_main", None):
         parser.print_help()
         return 0 if argv is None and len(sys.argv) == 1 else 2
+    from ..extras import MissingExtraError
+
     try:
         return int(args._main(args) or 0)
+    except MissingExtraError as exc:   # cfmmr/extras.py: an optional extra is not installed
+        print(exc, file=sys.stderr)
+        return 2
     except KeyboardInterrupt:   # a command without its own handling of SIGINT
         print(f"cfmmr {args.command}: interrupted by SIGINT", file=sys.stderr)
         return 130

@@ -99,6 +99,9 @@ def refuse_fmi3(scenario: "Scenario") -> None:
 def run_libcosim(scenario: "Scenario", *, out_dir: Path | None = None, quiet: bool = False,
                  algorithm: str | None = None, record_every: int = 1) -> RunResult:
     """Run `scenario` on libcosim; see the module docstring."""
+    from ...extras import require
+
+    require("libcosim", "the libcosim engine")
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level

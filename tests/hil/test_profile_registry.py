@@ -11,11 +11,10 @@ import can
 import pytest
 
 from cfmmr.hil.config import GatewayConfigError, can_ids, load_gateway_config
-from cfmmr.hil.gateway import Gateway, run_startup
 from cfmmr.hil.profiles import base
 from cfmmr.hil.profiles.base import DriveProfile, profile_class, profile_names, register_profile
-from cfmmr.hil.rt import ManualClock
 from cfmmr.hil.safety import Mode
+from tests.hil.conftest import drive_one_setpoint
 
 
 @dataclass(frozen=True)
@@ -54,16 +53,16 @@ class TinyProfile(DriveProfile):
 
     @classmethod
     def bus_ids(cls, cfg):
-        return {cfg.tinybus.tick_id}
+        return {cfg.table_as("tinybus", TinyBus).tick_id}
 
     @classmethod
     def check_axis(cls, axis, cfg, report, path):
-        if not 0 < axis.tiny.scale <= 100:
-            report(path + ("tiny", "scale"), f"tiny.scale must be in (0, 100], got {axis.tiny.scale}")
+        if not 0 < axis.settings_as(TinySettings).scale <= 100:
+            report(path + ("tiny", "scale"), f"tiny.scale must be in (0, 100], got {axis.settings_as(TinySettings).scale}")
 
     @classmethod
     def bus_master(cls, cfg, tx):
-        return TinyTick(cfg.tinybus, tx)
+        return TinyTick(cfg.table_as("tinybus", TinyBus), tx)
 
     def __init__(self, axis, cfg, tx, shared):
         super().__init__(axis, cfg, tx, shared)
@@ -84,7 +83,7 @@ class TinyProfile(DriveProfile):
         return self.state.fb_count > 0
 
     def write(self, tau_motor, now):
-        struct.pack_into("<f", self.msg.data, 0, tau_motor * self.axis.tiny.scale)
+        struct.pack_into("<f", self.msg.data, 0, tau_motor * self.axis.settings_as(TinySettings).scale)
         self.tx(self.msg)
 
     def estop(self, now):
@@ -132,7 +131,7 @@ def test_registered_profile_is_configured_from_a_gateway_file(tiny, tmp_path):
     p.write_text(TEXT.replace("CHANNEL", f"tiny-{id(p)}"))
     cfg = load_gateway_config(p)
     a = cfg.axes[0]
-    assert a.profile == "tiny" and a.tiny == TinySettings(scale=4.0) and cfg.tinybus.tick_id == 0x7E1
+    assert a.profile == "tiny" and a.settings == TinySettings(scale=4.0) and cfg.table_as("tinybus", TinyBus).tick_id == 0x7E1
     assert can_ids(a, cfg) == {0x103, 0x183}
 
 
@@ -157,33 +156,9 @@ def test_registered_profile_runs_on_the_gateway(tiny, tmp_path):
     channel = f"tiny-run-{id(tmp_path)}"
     p = tmp_path / "gw.toml"
     p.write_text(TEXT.replace("CHANNEL", channel))
-    cfg = load_gateway_config(p)
-    device = can.Bus(interface="virtual", channel=channel)
-    gw_bus = can.Bus(interface="virtual", channel=channel)
-    clock = ManualClock()
-    try:
-        with Gateway(cfg, clock=clock, buses={"main": gw_bus}) as gw:
-            gw.configure()
-            gw.activate()
-
-            def advance():
-                clock.advance(cfg.period_s)
-                device.send(can.Message(arbitration_id=0x183, data=struct.pack("<f", 0.5), is_extended_id=False))
-            run_startup(gw, advance)
-            assert gw.mode == Mode.ACTIVE and gw.profiles[0].state.q == 0.5
-            while device.recv(0.0) is not None:
-                pass
-            advance()
-            gw.poll()
-            gw.tau_cmd[0] = 0.2
-            gw.write()
-            frames = []
-            while (m := device.recv(0.0)) is not None:
-                frames.append(m)
-            # wheel 0.2 N.m -> motor 0.1 N.m (gear 2) -> device units x 4 = 0.4, then the bus duty last
-            assert [m.arbitration_id for m in frames] == [0x103, 0x7E1]
-            assert struct.unpack("<f", bytes(frames[0].data))[0] == pytest.approx(0.4, rel=1e-7)
-            assert math.isclose(gw.tau_applied[0], 0.2)
-    finally:
-        device.shutdown()
-        gw_bus.shutdown()
+    mode, q, frames, applied = drive_one_setpoint(load_gateway_config(p), channel, 0x183, q=0.5, tau_wheel=0.2)
+    assert mode == Mode.ACTIVE and q == 0.5
+    # wheel 0.2 N.m -> motor 0.1 N.m (gear 2) -> device units x 4 = 0.4, then the bus duty last
+    assert [cid for cid, _ in frames] == [0x103, 0x7E1]
+    assert frames[0][1] == pytest.approx(0.4, rel=1e-7)
+    assert math.isclose(applied, 0.2)

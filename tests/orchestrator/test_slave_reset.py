@@ -33,7 +33,7 @@ FMI3 = {"K": "KinematicController", "D1": "DynamicController", "D2": "DynamicCon
 
 @pytest.fixture(scope="module")
 def fmu_dir() -> Path:
-    from cfmmr.fmus.build import ensure_built
+    from cfmmr.fmus.cmd_build import ensure_built
 
     paths = ensure_built()
     ensure_built(Path(next(iter(paths.values()))).parent, list(FMI3.values()), fmi=3)
