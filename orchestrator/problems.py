@@ -134,6 +134,18 @@ def _split_key(text: str) -> tuple[str, ...]:
     return tuple(p.strip("\"'") for p in _PART.findall(text))
 
 
+def _in_arrays(parts: tuple[str, ...], counters: dict[tuple, int]) -> tuple:
+    """A header's key path with the element index of each array of tables it is
+    inside: ``[for.instances.D]`` after the second ``[[for]]`` is
+    ``("for", 1, "instances", "D")``, as TOML reads it (the array's last element)."""
+    path: tuple = ()
+    for n, part in enumerate(parts):
+        path += (part,)
+        if n < len(parts) - 1 and path in counters:
+            path += (counters[path] - 1,)
+    return path
+
+
 class SourceIndex:
     """Map key paths of one TOML document to the line where they are written.
 
@@ -162,7 +174,7 @@ class SourceIndex:
                 continue
             header = _HEADER.match(line)
             if header and not _KEY.match(line):
-                parts = _split_key(header.group(2))
+                parts = _in_arrays(_split_key(header.group(2)), counters)
                 if header.group(1) == "[[":
                     index = counters.get(parts, 0)
                     counters[parts] = index + 1

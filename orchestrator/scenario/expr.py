@@ -12,7 +12,13 @@ exhaust the loader (tests/orchestrator/test_config_expr.py):
 * integers stay within MAX_INT_BITS bits (``10 ** 10 ** 8`` is refused before
   it is computed, from the operands' sizes);
 * every intermediate and final float is finite;
-* strings only concatenate, up to MAX_TEXT characters.
+* strings only concatenate (``+``, or an f-string of names and numbers),
+  up to MAX_TEXT characters.
+
+Comparisons (``j == axles``, ``1 < j < axles``), ``and``/``or`` and the
+conditional ``a if c else b`` choose between values, e.g. an axle's role in a
+``[[for]]`` block (orchestrator/scenario/loops.py); :func:`bind` gives a loop's
+index its value in an expression's text.
 """
 from __future__ import annotations
 
@@ -39,6 +45,8 @@ _BINOPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b, ast.Mult: l
            ast.Div: lambda a, b: a / b, ast.FloorDiv: lambda a, b: a // b, ast.Mod: lambda a, b: a % b,
            ast.Pow: lambda a, b: a ** b}
 _UNARY = {ast.USub: lambda a: -a, ast.UAdd: lambda a: +a, ast.Not: lambda a: not a}
+_COMPARE = {ast.Eq: lambda a, b: a == b, ast.NotEq: lambda a, b: a != b, ast.Lt: lambda a, b: a < b,
+            ast.LtE: lambda a, b: a <= b, ast.Gt: lambda a, b: a > b, ast.GtE: lambda a, b: a >= b}
 
 
 class ExpressionError(ValueError):
@@ -50,6 +58,22 @@ class ExpressionError(ValueError):
 
 class UpstreamError(ExpressionError):
     """An expression uses a name whose own error is already reported."""
+
+
+def bind(text: str, names: dict[str, int]) -> str:
+    """The expression ``text`` with each of ``names`` (a loop's index) replaced by
+    its value, e.g. ``bind("j + 1", {"j": 2}) == "2 + 1"``. Text that does not parse
+    is returned as is: its syntax error is reported where it is evaluated."""
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except (SyntaxError, RecursionError, MemoryError, ValueError):
+        return text
+
+    class _Bind(ast.NodeTransformer):
+        def visit_Name(self, node: ast.Name) -> ast.AST:
+            return ast.copy_location(ast.Constant(names[node.id]), node) if node.id in names else node
+
+    return ast.unparse(_Bind().visit(tree))
 
 
 def is_expr(value: Any) -> bool:
@@ -263,6 +287,48 @@ class Evaluator:
             if not (_is_number(operand) or isinstance(operand, bool)):
                 raise ExpressionError(f"cannot evaluate {text!r}: unsupported operand type {type(operand).__name__}")
             return _check_result(_UNARY[type(node.op)](operand), text)
+        if isinstance(node, ast.Compare):
+            left = self._eval(node.left, text)
+            for op, right_node in zip(node.ops, node.comparators):
+                right = self._eval(right_node, text)
+                if type(op) not in _COMPARE or not ((_is_number(left) and _is_number(right))
+                                                    or (isinstance(left, str) and isinstance(right, str))):
+                    raise ExpressionError(f"cannot compare in {text!r}: {type(left).__name__} "
+                                          f"{type(op).__name__} {type(right).__name__}",
+                                          "compare two numbers or two strings with == != < <= > >=")
+                if not _COMPARE[type(op)](left, right):
+                    return False
+                left = right
+            return True
+        if isinstance(node, ast.BoolOp):
+            is_and = isinstance(node.op, ast.And)
+            for value_node in node.values:
+                value = self._eval(value_node, text)
+                if not isinstance(value, bool):
+                    raise ExpressionError(f"and/or take true or false in {text!r}, got {value!r}",
+                                          "write a comparison, e.g. j > 1 and j < axles")
+                if value is not is_and:
+                    return value
+            return is_and
+        if isinstance(node, ast.IfExp):
+            test = self._eval(node.test, text)
+            if not isinstance(test, bool):
+                raise ExpressionError(f"the condition of {text!r} must be true or false, got {test!r}",
+                                      "write a comparison, e.g. 'front' if j == 1 else 'inner'")
+            return self._eval(node.body if test else node.orelse, text)
+        if isinstance(node, ast.JoinedStr):
+            parts = []
+            for piece in node.values:
+                if isinstance(piece, ast.FormattedValue):
+                    if piece.conversion != -1 or piece.format_spec is not None:
+                        raise ExpressionError(f"an f-string in {text!r} takes plain {{name}} fields, "
+                                              "no !r or :format")
+                    piece = piece.value
+                value = self._eval(piece, text)
+                if not (_is_number(value) or isinstance(value, (str, bool))):
+                    raise ExpressionError(f"cannot put a {type(value).__name__} into the string of {text!r}")
+                parts.append(str(value))
+            return _check_result("".join(parts), text)
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and not node.keywords:
             if node.func.id not in FUNCTIONS:
                 raise ExpressionError(f"unknown function {node.func.id!r}",

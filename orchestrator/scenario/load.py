@@ -10,7 +10,8 @@ from .merge import Entry, Merged, merge_layer
 from .model import Scenario, resolved_dict
 from .overrides import apply_overrides
 from .project import Builder, build_project_fmus, default_fmu_dir
-from .resolve import resolve
+from .loops import expand_loops
+from .resolve import check_axles, evaluator, resolve
 
 
 def load_scenario(source: str | Path, *, overrides: Sequence[str] = (), stop_time: float | None = None,
@@ -52,6 +53,12 @@ def load_scenario(source: str | Path, *, overrides: Sequence[str] = (), stop_tim
             out.error(f"--set {set_stop[-1]} and --stop-time {stop_time:g} both set the stop time",
                       Location("--stop-time", None), "stop_time", "give only one of them")
         merged.top["stop_time"] = Entry(stop_time, Location("--stop-time", None), top_depth)
+    if merged.loops:
+        # generated after --set (axles=4 re-generates); resolve reports the values' own errors
+        scratch = Collector()
+        ev = evaluator(merged, scratch)
+        check_axles(merged, ev, scratch)
+        expand_loops(merged, ev, out)
     scenario = resolve(merged, chain, fmu_dir, out, builder if validate else None, label,
                        model_descriptions, check_files=validate)
     if out.has_errors and not validate:

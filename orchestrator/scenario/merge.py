@@ -15,13 +15,13 @@ from .expr import FUNCTIONS, is_expr
 from .model import Connection
 
 TOP_KEYS = ("name", "description", "extends", "start_time", "step_size", "stop_time",
-            "algorithm", "seed", "outputs", "let", "instances", "connections",
-            "disconnect", "metrics")
+            "algorithm", "seed", "axles", "outputs", "let", "instances", "connections",
+            "disconnect", "metrics", "for")
 INSTANCE_KEYS = ("fmu", "parameters", "decimation", "description")
 CONNECTION_KEYS = ("from", "to", "map", "vars", "pairs", "delay", "description")
 #: Top-level values an expression may use (besides ``let`` names).
-TOP_SYMBOLS = ("start_time", "step_size", "stop_time", "seed")
-SETTABLE_TOP = ("name", "description", "start_time", "step_size", "stop_time", "algorithm", "seed")
+TOP_SYMBOLS = ("start_time", "step_size", "stop_time", "seed", "axles")
+SETTABLE_TOP = ("name", "description", "start_time", "step_size", "stop_time", "algorithm", "seed", "axles")
 
 
 @dataclass
@@ -88,6 +88,18 @@ class Merged:
         self.metrics_loc: Location | None = None
         self.outputs: Entry | None = None
         self.base_dirs: dict[str, Path] = {}                    # instance -> dir of the layer setting fmu
+        #: instance -> (depth, line, n) of its first table: the file order, generated instances
+        #: at their [[for]] block's place (orchestrator/scenario/loops.py)
+        self.instance_rank: dict[str, tuple[int, int, int]] = {}
+        self.shadowed: dict[str, Entry] = {}                    # top-level key -> the file's value --set replaced
+        self.loops: list[tuple[Layer, Any]] = []                # each layer's [[for]] blocks, expanded after --set
+
+
+def _put(table: dict[str, Entry], key: str, entry: Entry) -> None:
+    """Set ``table[key]`` unless a more derived layer wrote it already (a [[for]]
+    block is expanded after the whole chain and --set are merged)."""
+    if key not in table or table[key].depth <= entry.depth:
+        table[key] = entry
 
 
 def merge_layer(layer: Layer, merged: Merged, out: Collector) -> None:
@@ -95,7 +107,7 @@ def merge_layer(layer: Layer, merged: Merged, out: Collector) -> None:
     _check_keys(data, TOP_KEYS, layer, (), out, "scenario")
     for key in SETTABLE_TOP:
         if key in data:
-            merged.top[key] = Entry(data[key], layer.loc((key,)), layer.depth)
+            _put(merged.top, key, Entry(data[key], layer.loc((key,)), layer.depth))
 
     let = data.get("let", {})
     if not isinstance(let, dict):
@@ -107,7 +119,7 @@ def merge_layer(layer: Layer, merged: Merged, out: Collector) -> None:
                 out.error(f"invalid let name {name!r}", loc, f"let.{name}",
                           "a let name is an identifier that is not params, pi, a function or a top-level key")
                 continue
-            merged.let[name] = Entry(value, loc, layer.depth)
+            _put(merged.let, name, Entry(value, loc, layer.depth))
 
     if "outputs" in data:
         merged.outputs = Entry(data["outputs"], layer.loc(("outputs",)), layer.depth)
@@ -137,11 +149,12 @@ def merge_layer(layer: Layer, merged: Merged, out: Collector) -> None:
             continue
         _check_keys(spec, INSTANCE_KEYS, layer, path, out, f"instance {name!r}")
         merged.instance_loc.setdefault(name, loc)
+        merged.instance_rank.setdefault(name, (layer.depth, loc.line or 0, len(merged.instance_rank)))
         entries = merged.instances.setdefault(name, {})
         for key in ("fmu", "decimation", "description"):
             if key in spec:
-                entries[key] = Entry(spec[key], layer.loc((*path, key)), layer.depth)
-                if key == "fmu":
+                _put(entries, key, Entry(spec[key], layer.loc((*path, key)), layer.depth))
+                if key == "fmu" and entries[key].depth == layer.depth:
                     merged.base_dirs[name] = layer.base_dir
         params = spec.get("parameters", {})
         if not isinstance(params, dict):
@@ -154,7 +167,7 @@ def merge_layer(layer: Layer, merged: Merged, out: Collector) -> None:
             # "axle1.v_s" = ... (quoted) or axle1.v_s = ... (dotted key)
             line = layer.index.line_of((*ppath, var)) if layer.index.has((*ppath, var)) else \
                 layer.index.line_of((*ppath, *var.split(".")))
-            target[var] = Entry(value, Location(layer.label, line), layer.depth)
+            _put(target, var, Entry(value, Location(layer.label, line), layer.depth))
 
     connections = data.get("connections", [])
     if not isinstance(connections, list):
@@ -171,6 +184,9 @@ def merge_layer(layer: Layer, merged: Merged, out: Collector) -> None:
     else:
         for target in disconnect:
             merged.disconnect.append(Entry(target, layer.loc(("disconnect",), target), layer.depth))
+
+    if "for" in data:
+        merged.loops.append((layer, data["for"]))
 
 
 def deep_merge(base: dict, child: Mapping) -> dict:

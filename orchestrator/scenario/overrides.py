@@ -33,6 +33,8 @@ def apply_overrides(overrides: Sequence[str], merged: Merged, depth: int, out: C
         value = parse_value(raw.strip())
         head, _, rest = key.partition(".")
         if head in SETTABLE_TOP and not rest:
+            if head in merged.top:
+                merged.shadowed.setdefault(head, merged.top[head])
             merged.top[head] = Entry(value, loc, depth)
         elif head == "let" and rest:
             merged.let[rest] = Entry(value, loc, depth)

@@ -12,7 +12,7 @@ from ..fmi3.types import INT32
 from ..model_description import given_model_description
 from .builtin import PREFIX as BUILTIN_PREFIX
 from .chain import Layer
-from .expr import MAX_INT_BITS, Evaluator, ExpressionError, UpstreamError
+from .expr import MAX_INT_BITS, Evaluator, ExpressionError, UpstreamError, is_expr
 from .merge import TOP_SYMBOLS, Entry, Feed, Merged
 from .model import ALGORITHMS, Connection, InstanceSpec, Scenario, Value
 from .project import PROJECT_FMUS, Builder, is_fmu_name, is_project_fmu, resolve_fmu, try_build
@@ -44,15 +44,43 @@ def as_number(entry: Entry, key: str, ev: Evaluator, out: Collector, *, integer:
     return value
 
 
-def resolve(merged: Merged, chain: list[Layer], fmu_dir: Path, out: Collector, build: Builder | None,
-             source_label: str, given: Mapping[str, Any] | None = None, check_files: bool = True) -> Scenario:
+def evaluator(merged: Merged, out: Collector) -> Evaluator:
+    """The evaluator of a merged scenario's expressions: its let names and top-level values."""
     symbols: dict[str, tuple[Any, Location, str]] = {}
     for name, entry in merged.let.items():
         symbols[name] = (entry.value, entry.loc, f"let.{name}")
     for name in TOP_SYMBOLS:
         if name in merged.top:
             symbols[name] = (merged.top[name].value, merged.top[name].loc, name)
-    ev = Evaluator(symbols, out)
+    return Evaluator(symbols, out)
+
+
+def check_axles(merged: Merged, ev: Evaluator, out: Collector) -> int | None:
+    """The top-level ``axles`` (the CFMMR's number of axles), or None when it is not
+    set or is refused: an integer from 2 to the architecture's maximum,
+    components.kinematic.arc.MAX_AXLES. A refused value is rejected in ``ev``, so
+    nothing generated from it is reported again."""
+    entry = merged.top.get("axles")
+    if entry is None:
+        return None
+    from ...components.kinematic.arc import MAX_AXLES
+
+    value = as_number(entry, "axles", ev, out, integer=True)
+    if value is not None and not 2 <= value <= MAX_AXLES:
+        hint = f"the N-axle architecture has 2 to {MAX_AXLES} axles (components/kinematic/arc.py MAX_AXLES)"
+        own = merged.shadowed.get("axles")
+        if own is not None and own.loc.file:
+            hint += f"; the scenario's own axles = {own.value!r} is at {own.loc.file}:{own.loc.line}"
+        out.error(f"axles = {value} is outside 2..{MAX_AXLES}", entry.loc, "axles", hint)
+        value = None
+    if value is None:
+        ev.reject("axles")
+    return value
+
+
+def resolve(merged: Merged, chain: list[Layer], fmu_dir: Path, out: Collector, build: Builder | None,
+             source_label: str, given: Mapping[str, Any] | None = None, check_files: bool = True) -> Scenario:
+    ev = evaluator(merged, out)
     locations: dict[str, Location] = {}
 
     # let entries are checked even when unused, so that a typo in the base shows;
@@ -86,6 +114,9 @@ def resolve(merged: Merged, chain: list[Layer], fmu_dir: Path, out: Collector, b
                       merged.top["seed"].loc, "seed", "use a smaller number")
             seed = None
             ev.reject("seed")             # its uses are not reported again
+    if "axles" in merged.top:
+        locations["axles"] = merged.top["axles"].loc
+        check_axles(merged, ev, out)
     if step_size is not None and stop_time is not None and start_time is not None and stop_time <= start_time:
         entry = merged.top["stop_time"]
         out.error(f"stop_time {stop_time} must be after start_time {start_time}", entry.loc, "stop_time")
@@ -129,6 +160,14 @@ def resolve(merged: Merged, chain: list[Layer], fmu_dir: Path, out: Collector, b
                       f'add fmu = "<name>" (one of {", ".join(PROJECT_FMUS)}) or fmu = "path/to/file.fmu"')
             continue
         locations[f"instances.{inst}.fmu"] = fmu_entry.loc
+        if is_expr(fmu_entry.value):          # fmu = { expr = "f'KinematicController_{axles}axles'" }
+            try:
+                fmu_entry = Entry(ev.value(fmu_entry.value), fmu_entry.loc, fmu_entry.depth)
+            except UpstreamError:
+                continue
+            except ExpressionError as exc:
+                out.error(str(exc), fmu_entry.loc, f"instances.{inst}.fmu", exc.hint)
+                continue
         if not isinstance(fmu_entry.value, str) or not fmu_entry.value:
             out.error("fmu must be a string (an FMU name or a path)", fmu_entry.loc, f"instances.{inst}.fmu")
             continue
