@@ -45,7 +45,7 @@ def load_scenario(source: str | Path, *, overrides: Sequence[str] = (), stop_tim
         merge_layer(layer, merged, out)
     top_depth = len(chain)
     own = merged.top.get("stop_time")
-    apply_overrides(overrides, merged, top_depth, out)
+    apply_overrides(overrides, merged, top_depth, out, "values")
     if stop_time is not None:
         set_stop = [o for o in overrides if o.partition("=")[0].strip() == "stop_time"]
         if set_stop:
@@ -59,6 +59,7 @@ def load_scenario(source: str | Path, *, overrides: Sequence[str] = (), stop_tim
         ev = evaluator(merged, scratch)
         check_axles(merged, ev, scratch)
         expand_loops(merged, ev, out)
+    apply_overrides(overrides, merged, top_depth, out, "instances")
     scenario = resolve(merged, chain, fmu_dir, out, builder if validate else None, label,
                        model_descriptions, check_files=validate)
     if out.has_errors and not validate:

@@ -22,16 +22,24 @@ def parse_value(text: str) -> Value | dict:
         return text      # a bare word: --set plant.terrain=sand
 
 
-def apply_overrides(overrides: Sequence[str], merged: Merged, depth: int, out: Collector) -> None:
+def apply_overrides(overrides: Sequence[str], merged: Merged, depth: int, out: Collector,
+                    part: str = "all") -> None:
+    """Apply ``overrides``: ``part = "values"`` only the top-level, let and metrics
+    ones (before the [[for]] blocks are expanded: ``--set axles=4`` re-generates),
+    ``"instances"`` the others (after: ``--set D3.robust=false`` reaches a generated
+    instance), ``"all"`` both."""
     for text in overrides:
         loc = Location("--set", None)
         key, sep, raw = text.partition("=")
         key = key.strip()
+        head, _, rest = key.partition(".")
+        is_value = (head in SETTABLE_TOP and not rest) or (head in ("let", "metrics") and bool(rest))
+        if part != "all" and (part == "values") != is_value:
+            continue
         if not sep or not key:
             out.error(f"--set {text!r} is not KEY=VALUE", loc, None, "e.g. --set K.k1=0.25 or --set stop_time=10")
             continue
         value = parse_value(raw.strip())
-        head, _, rest = key.partition(".")
         if head in SETTABLE_TOP and not rest:
             if head in merged.top:
                 merged.shadowed.setdefault(head, merged.top[head])
