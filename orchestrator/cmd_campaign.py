@@ -233,12 +233,14 @@ def _parse_tests(text: str | None) -> tuple[int, ...]:
 
 def _sweep_trials(args):
     from .campaign import Trial
+    from .scenario.merge import SETTABLE_TOP
 
     axes = []
     for item in args.sweep:
         name, sep, values = item.partition("=")
-        if not sep or "." not in name or not values:
-            raise ValueError(f"--sweep must be INST.VAR=V1,V2,..., got {item!r}")
+        if not sep or ("." not in name and name.strip() not in SETTABLE_TOP) or not values:
+            raise ValueError(f"--sweep must be INST.VAR=V1,V2,... or a top-level key "
+                             f"({', '.join(SETTABLE_TOP)})=V1,V2,..., got {item!r}")
         axes.append([f"{name.strip()}={v.strip()}" for v in values.split(",") if v.strip()])
     points = list(itertools.product(*axes)) if axes else [()]
     trials = []
