@@ -22,8 +22,13 @@ FMI3_FMUS = tuple(f"{n}.fmi3" for n in PROJECT_FMUS if n != "CfmmrPlant")
 
 
 def is_project_fmu(ref: str) -> bool:
-    """A reference fmus.build.ensure_built can build (fmus.build.project_refs())."""
-    return ref in PROJECT_FMUS or ref in PYTHON_BACKED_FMUS or ref in FMI3_FMUS
+    """A reference fmus.build.ensure_built can build (fmus.build.project_refs()), the
+    generated per-N types (``CfmmrPlant_<N>axles``, fmus.contract.is_generated) included."""
+    if ref in PROJECT_FMUS or ref in PYTHON_BACKED_FMUS or ref in FMI3_FMUS:
+        return True
+    from ...fmus.contract import is_generated
+
+    return is_generated(ref.removesuffix(".python").removesuffix(".fmi3"))
 
 #: builds the named project FMUs into a folder; raises when it cannot
 Builder = Callable[[Sequence[str], Path], object]

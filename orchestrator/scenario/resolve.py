@@ -250,6 +250,7 @@ def resolve(merged: Merged, chain: list[Layer], fmu_dir: Path, out: Collector, b
     metrics = merged.metrics
     if metrics is not None:
         locations["metrics"] = merged.metrics_loc or Location(source_label, None)
+        metrics = _metric_values(metrics, ev, out, locations["metrics"], "metrics")
 
     # with a bad step or stop time the rest is still validated (all problems at once);
     # load_scenario raises because an error was recorded
@@ -262,6 +263,25 @@ def resolve(merged: Merged, chain: list[Layer], fmu_dir: Path, out: Collector, b
         description=texts.get("description", ""), files=[layer.label for layer in chain], locations=locations,
     )
     return scenario
+
+
+def _metric_values(table: dict, ev: Evaluator, out: Collector, loc: Location, key: str) -> dict:
+    """``[metrics]`` with its ``{ expr = ... }`` values evaluated (e.g. the rear axle's
+    signal ``x_2 = { expr = "f'plant.axle{axles}.x'" }``); everything else as written."""
+    result = {}
+    for name, value in table.items():
+        if is_expr(value):
+            try:
+                value = ev.value(value)
+            except UpstreamError:
+                continue
+            except ExpressionError as exc:
+                out.error(str(exc), loc, f"{key}.{name}", exc.hint)
+                continue
+        elif isinstance(value, dict):
+            value = _metric_values(value, ev, out, loc, f"{key}.{name}")
+        result[name] = value
+    return result
 
 
 def _search_loc(chain: list[Layer], loc: Location, needle: str) -> int | None:
