@@ -1,6 +1,7 @@
 """Plot a run folder into RUN/plots/: the path of R and of the wheels with the
 robot drawn at chosen times (like the paper's Fig. 6), the error components
-E_k, E_d, E_s over time, the wheel torques and the frame bend. Panels whose
+E_k, E_d, E_s over time, the wheel torques and the frame bend, and for three
+or more axles the chain's paths (orchestrator/plot_naxle.py). Panels whose
 signals were not recorded are skipped with a message."""
 from __future__ import annotations
 
@@ -22,6 +23,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="times at which the robot is drawn on the path (default: 4,12,60)")
 
 
+def _columns(run: Path) -> dict:
+    from .recorder import read_timeseries, timeseries_path
+
+    return read_timeseries(timeseries_path(run))
+
+
 def main(args: argparse.Namespace) -> int:
     from .plot import plot_run
 
@@ -34,6 +41,11 @@ def main(args: argparse.Namespace) -> int:
 
         fig6 = write_fig6(args.run, Path(args.run) / "plots" / "fig6.png", times=args.times)
         written += [fig6] if fig6 is not None else []
+        from .plot_naxle import axle_count, plot_chain   # a chain of three or more axles
+
+        if axle_count(_columns(args.run)) > 2:
+            chain = plot_chain(args.run, Path(args.run) / "plots" / "chain.png", times=args.times)
+            written += [chain] if chain is not None else []
     except (OSError, ValueError) as exc:
         print(f"cfmmr plot: {exc}", file=sys.stderr)
         return 2
