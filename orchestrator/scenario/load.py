@@ -53,16 +53,17 @@ def load_scenario(source: str | Path, *, overrides: Sequence[str] = (), stop_tim
             out.error(f"--set {set_stop[-1]} and --stop-time {stop_time:g} both set the stop time",
                       Location("--stop-time", None), "stop_time", "give only one of them")
         merged.top["stop_time"] = Entry(stop_time, Location("--stop-time", None), top_depth)
+    # an axle count outside 2..8 leaves the instances named after it out: what is
+    # validated against them would only repeat that one error (resolve reports it)
+    scratch = Collector()
+    ev = evaluator(merged, scratch)
+    axles_refused = "axles" in merged.top and check_axles(merged, ev, scratch) is None
     if merged.loops:
-        # generated after --set (axles=4 re-generates); resolve reports the values' own errors
-        scratch = Collector()
-        ev = evaluator(merged, scratch)
-        check_axles(merged, ev, scratch)
-        expand_loops(merged, ev, out)
+        expand_loops(merged, ev, out)      # after --set: axles=4 re-generates
     apply_overrides(overrides, merged, top_depth, out, "instances")
     scenario = resolve(merged, chain, fmu_dir, out, builder if validate else None, label,
                        model_descriptions, check_files=validate)
-    if out.has_errors and not validate:
+    if out.has_errors and (not validate or axles_refused):
         raise ScenarioError(sort_problems(out.problems))
     if validate:
         from ..validate import coerce_parameters, expand_outputs, validate as _validate
