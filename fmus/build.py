@@ -55,9 +55,12 @@ class Backend:
     fmi_version: int = 2
 
     def can_build(self, fmu_type: str) -> bool:
-        from .contract import NATIVE_NAMES
+        from .contract import NATIVE_NAMES, is_native
 
-        return (self.name == "python" and self.fmi_version == 2) or fmu_type in NATIVE_NAMES
+        # the N-axle controllers are native only (docs/fmus.md)
+        python = self.name == "python" and self.fmi_version == 2
+        return (python and (fmu_type in NATIVE_NAMES or not is_native(fmu_type))) or \
+            (self.name == "native" and is_native(fmu_type))
 
     def file_name(self, fmu_type: str) -> str:
         return f"{self.reference(fmu_type)}.fmu"
@@ -119,21 +122,24 @@ def parse_ref(ref: str, backend: str | None = None, fmi: int | None = None) -> t
     """'KinematicController' / '.python' / '.fmi3' -> (type, backend).
     An explicit backend applies where the type has it (the plant is always python);
     fmi=3 selects the FMI 3.0 native build (ValueError where there is none)."""
-    from .contract import FMU_NAMES, NATIVE_NAMES
+    from .contract import FMU_NAMES, NAXLE_NAMES, is_known, is_native
 
     fmu_type, chosen = ref, None
     if ref.endswith(PYTHON_SUFFIX):
         fmu_type, chosen = ref[: -len(PYTHON_SUFFIX)], BACKENDS["python"]
-    elif ref.endswith(FMI3_SUFFIX) and ref[: -len(FMI3_SUFFIX)] in NATIVE_NAMES:
+    elif ref.endswith(FMI3_SUFFIX) and is_native(ref[: -len(FMI3_SUFFIX)]):
         fmu_type, chosen = ref[: -len(FMI3_SUFFIX)], NATIVE_FMI3
-    if fmu_type not in FMU_NAMES:
-        raise ValueError(f"unknown FMU type {ref!r}; known: {', '.join(FMU_NAMES)} "
+    if not is_known(fmu_type):
+        raise ValueError(f"unknown FMU type {ref!r}; known: {', '.join(FMU_NAMES + NAXLE_NAMES)}, "
+                         f"KinematicController_<N>axles, CfmmrPlant_<N>axles (N = 2 .. 8) "
                          f"(add {PYTHON_SUFFIX} for the Python-backed controllers, {FMI3_SUFFIX} "
                          f"for the FMI 3.0 native ones)")
+    if chosen is not None and not chosen.can_build(fmu_type):
+        raise ValueError(f"{ref}: the N-axle controllers are native FMUs only (no {PYTHON_SUFFIX} build)")
     if chosen is None and backend is not None:
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
-        chosen = BACKENDS[backend] if BACKENDS[backend].can_build(fmu_type) else BACKENDS["python"]
+        chosen = BACKENDS[backend] if BACKENDS[backend].can_build(fmu_type) else default_backend(fmu_type)
     return fmu_type, _with_fmi(chosen or default_backend(fmu_type), fmu_type, fmi)
 
 

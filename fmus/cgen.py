@@ -36,7 +36,8 @@ class NativeMapping:
     """How one FMU type maps onto its C core (components/c/cfmmr_<core>.h).
 
     core: the core's stem: "kinematic" -> cfmmr_kinematic.h, CfmmrKinematicParams,
-        CfmmrKinematicInputs, CfmmrKinematicState.
+        CfmmrKinematicInputs, CfmmrKinematicState ("naxle_dynamic" ->
+        cfmmr_naxle_dynamic.h, CfmmrNaxleDynamicParams, ...).
     model_source: the model's mapping file in fmus/native/models/.
     fields: variable name -> C member path in ModelData where not the default.
     constants: member path (in params) -> value, for core parameters that are not
@@ -56,7 +57,8 @@ class NativeMapping:
 
     @property
     def prefix(self) -> str:
-        return "Cfmmr" + self.core.capitalize()
+        """"kinematic" -> CfmmrKinematic, "naxle_dynamic" -> CfmmrNaxleDynamic."""
+        return "Cfmmr" + "".join(part.capitalize() for part in self.core.split("_"))
 
 
 def c_name(name: str) -> str:

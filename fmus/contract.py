@@ -9,11 +9,13 @@ each built FMU's modelDescription.xml.
 from __future__ import annotations
 
 import importlib
+import re
 from typing import Any
 
 from .runtime.spec import ModelSpec, Variable
 
-__all__ = ["FMU_NAMES", "NATIVE_NAMES", "UNITS", "ModelSpec", "Variable", "native_mapping", "spec", "specs"]
+__all__ = ["FMU_NAMES", "NATIVE_NAMES", "NAXLE_NAMES", "is_known", "is_native", "kinematic_name",
+           "naxle_names", "plant_name", "UNITS", "ModelSpec", "Variable", "native_mapping", "spec", "specs"]
 
 _ROOT_PACKAGE = __package__.split(".")[0]
 
@@ -27,6 +29,46 @@ _MODULES: dict[str, str] = {
 FMU_NAMES: tuple[str, ...] = tuple(_MODULES)
 # FMU types with a C core (fmus/models/<folder>/native.py): built native by default.
 NATIVE_NAMES: tuple[str, ...] = ("KinematicController", "DynamicController", "SensorFusion")
+
+# The N-axle FMUs (docs/naxle.md, docs/fmus.md), beside the two-axle ones above,
+# which they leave as they are: D and S of one axle with a role, native only
+# (fmus/models/<folder>/naxle_description.py, naxle_native.py) ...
+_NAXLE_MODULES: dict[str, str] = {
+    "DynamicController_Naxle": "fmus.models.dynamic_controller.naxle_description",
+    "SensorFusion_Naxle": "fmus.models.sensor_fusion.naxle_description",
+}
+NAXLE_NAMES: tuple[str, ...] = tuple(_NAXLE_MODULES)
+# ... and K, generated per N (KinematicController_<N>axles, N = 2 .. 8); the
+# N-axle plant CfmmrPlant_<N>axles comes from plant_spec_for (the plant's folder).
+_K_NAXLE = re.compile(r"KinematicController_(\d+)axles")
+_PLANT_NAXLE = re.compile(r"CfmmrPlant_(\d+)axles")
+#: the N-axle plant's description module, which provides spec_for(n_axles)
+PLANT_NAXLE_MODULE = "fmus.models.cfmmr_plant.naxle_description"
+
+
+def kinematic_name(n_axles: int) -> str:
+    """The FMU type of K for n_axles axles."""
+    return f"KinematicController_{n_axles}axles"
+
+
+def plant_name(n_axles: int) -> str:
+    """The FMU type of the plant for n_axles axles."""
+    return f"CfmmrPlant_{n_axles}axles"
+
+
+def is_native(name: str) -> bool:
+    """True for the FMU types with a C core (built native by default)."""
+    return name in NATIVE_NAMES or name in NAXLE_NAMES or _K_NAXLE.fullmatch(name) is not None
+
+
+def is_known(name: str) -> bool:
+    """True for every FMU type spec() resolves by its name (not whether it builds here)."""
+    return name in _MODULES or is_native(name) or _PLANT_NAXLE.fullmatch(name) is not None
+
+
+def naxle_names(n_axles: int) -> tuple[str, ...]:
+    """The FMU types of an N-axle chain: K_N, D and S with a role, the N-axle plant."""
+    return (kinematic_name(n_axles), *NAXLE_NAMES, plant_name(n_axles))
 
 # Every unit a variable may use, as SI base-unit exponents (FMI 2.0 BaseUnit:
 # kg, m, s, A, K, mol, cd, rad) and display units (name, factor).
@@ -57,13 +99,39 @@ UNITS: dict[str, tuple[dict[str, int], tuple[tuple[str, float], ...]]] = {
 }
 
 
+def _axle_count(match: "re.Match[str]", name: str) -> int:
+    from ..components.kinematic.arc import MAX_AXLES
+
+    n = int(match.group(1))
+    if not 2 <= n <= MAX_AXLES:
+        raise ValueError(f"unknown FMU type {name!r}: the N-axle FMUs are built for N = 2 .. {MAX_AXLES}")
+    return n
+
+
+def _module(name: str) -> Any:
+    return importlib.import_module(f"{_ROOT_PACKAGE}.{name}")
+
+
 def spec(name: str) -> ModelSpec:
-    """The ModelSpec of FMU type `name` (one of FMU_NAMES)."""
-    try:
-        module = _MODULES[name]
-    except KeyError:
-        raise ValueError(f"unknown FMU type {name!r}; known: {', '.join(FMU_NAMES)}") from None
-    s = importlib.import_module(f"{_ROOT_PACKAGE}.{module}").SPEC
+    """The ModelSpec of FMU type `name`: one of FMU_NAMES or NAXLE_NAMES,
+    KinematicController_<N>axles or CfmmrPlant_<N>axles (N = 2 .. 8)."""
+    k, plant = _K_NAXLE.fullmatch(name), _PLANT_NAXLE.fullmatch(name)
+    if name in _MODULES or name in _NAXLE_MODULES:
+        s = _module({**_MODULES, **_NAXLE_MODULES}[name]).SPEC
+    elif k:
+        s = _module("fmus.models.kinematic_controller.naxle_description").spec_for(_axle_count(k, name))
+    elif plant:
+        n = _axle_count(plant, name)
+        try:
+            s = _module(PLANT_NAXLE_MODULE).spec_for(n)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{_ROOT_PACKAGE}.{PLANT_NAXLE_MODULE}":
+                raise
+            raise ValueError(f"FMU type {name!r}: the N-axle plant is not in this installation "
+                             f"({PLANT_NAXLE_MODULE.replace('.', '/')}.py with spec_for(n_axles))") from None
+    else:
+        raise ValueError(f"unknown FMU type {name!r}; known: {', '.join(FMU_NAMES + NAXLE_NAMES)}, "
+                         f"KinematicController_<N>axles, CfmmrPlant_<N>axles (N = 2 .. 8)")
     unknown = sorted({v.unit for v in s.variables if v.unit} - set(UNITS))
     if unknown:
         raise ValueError(f"{name}: units {unknown} are not in fmus.contract.UNITS")
@@ -75,8 +143,14 @@ def specs() -> dict[str, ModelSpec]:
 
 
 def native_mapping(name: str) -> "Any":
-    """The NativeMapping (fmus.cgen) of FMU type `name`, from its native.py."""
-    if name not in NATIVE_NAMES:
-        raise ValueError(f"FMU type {name!r} has no native build; native: {', '.join(NATIVE_NAMES)}")
-    module = _MODULES[name].rsplit(".", 1)[0] + ".native"
-    return importlib.import_module(f"{_ROOT_PACKAGE}.{module}").NATIVE
+    """The NativeMapping (fmus.cgen) of FMU type `name`, from its native.py
+    (naxle_native.py for the N-axle types)."""
+    if not is_native(name):
+        raise ValueError(f"FMU type {name!r} has no native build; native: "
+                         f"{', '.join(NATIVE_NAMES + NAXLE_NAMES)}, KinematicController_<N>axles")
+    k = _K_NAXLE.fullmatch(name)
+    if k:
+        return _module("fmus.models.kinematic_controller.naxle_native").mapping_for(_axle_count(k, name))
+    if name in _NAXLE_MODULES:
+        return _module(_NAXLE_MODULES[name].replace("naxle_description", "naxle_native")).NATIVE
+    return _module(_MODULES[name].rsplit(".", 1)[0] + ".native").NATIVE

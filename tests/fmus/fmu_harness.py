@@ -153,6 +153,7 @@ def core_kwargs(spec: ModelSpec, params: dict[str, Any]) -> dict[str, Any]:
         if v.omit_if is not None and value == v.omit_if:
             continue
         kw[v.key] = value
+    kw.update(spec.extra.get("core_kwargs", {}))   # e.g. K's n_axles, fixed per FMU
     return kw
 
 
@@ -161,14 +162,20 @@ def run_core(spec: ModelSpec, params: dict[str, Any], inputs: Callable[[int], di
     core = core_class(spec)(**core_kwargs(spec, params))
     keys = {v.name: v.key for v in spec.variables}
     current = {v.key: v.start for v in spec.by_causality("input")}
+    # An N-axle core with a role (docs/naxle.md 6-7) has only the sides where it
+    # has a neighbour; the FMU declares both, does not read the other side's inputs
+    # and holds its outputs at 0.
+    sided = getattr(core, "role", None) is not None
+    read = set(core.input_names) if sided else set(current)
     rows = [core.outputs()]
     for k in range(n):
         current.update({keys[name]: value for name, value in inputs(k).items()})
-        rows.append(core.step(h, dict(current)))
+        rows.append(core.step(h, {key: x for key, x in current.items() if key in read}))
     close = getattr(core, "close", None)
     if close:
         close()
-    return [{v.name: row[v.key] for v in spec.by_causality("output")} for row in rows]
+    return [{v.name: row[v.key] if v.key in row or not sided else 0.0 for v in spec.by_causality("output")}
+            for row in rows]
 
 
 def run_fmu(inst: Instance, inputs: Callable[[int], dict[str, float]], n: int = N_STEPS,
@@ -758,6 +765,31 @@ CONTRACT_NAMES: dict[str, list[str]] = {
         "axle1.x", "axle1.y", "axle1.phi", "axle2.x", "axle2.y", "axle2.phi",
         "x_R", "y_R", "phi_R", "off_tracking", "collision"],
 }
+# The N-axle FMUs (docs/interfaces.md, docs/naxle.md 5-7): role in place of axle,
+# each neighbour's side in place of n_* / x_n .. phi_n, axle1 .. axleN for K.
+_POSE = ["x", "y", "phi"]
+_COV = ["P11", "P12", "P13", "P22", "P23", "P33"]
+CONTRACT_NAMES.update({
+    "DynamicController_Naxle": [
+        "role", "robust", "K1", "K2", "k_X", "k_Y", "k_phi", "wheel_radius", "half_axle_length",
+        "tau_max", "EI", "frame_length", *_AXLE_K, "x_s", "y_s", "phi_s", "v_s", "omega_s",
+        *[f"{side}_{q}" for side in ("front", "rear") for q in _POSE],
+        "tau_left", "tau_right", "e_X", "e_Y", "e_phi", "F_K_norm"],
+    "SensorFusion_Naxle": [
+        "role", "cooperative", "wheel_radius", "half_axle_length", "encoder_cpr", "frame_length",
+        "frame_thickness", "gauge_positions", "x0", "y0", "phi0", "theta_left", "theta_right",
+        *[f"{side}_strain{j}" for side in ("front", "rear") for j in range(1, 6)],
+        *[f"{side}_{q}" for side in ("front", "rear") for q in _POSE + _COV],
+        "x_s", "y_s", "phi_s", "v_s", "omega_s", "ekf_x", "ekf_y", "ekf_phi",
+        "ekf_P11", "ekf_P12", "ekf_P13", "ekf_P22", "ekf_P23", "ekf_P33",
+        *[f"{side}_{q}" for side in ("front", "rear") for q in ("rps_x", "rps_y", "rps_phi", "ci_omega")]],
+    "KinematicController_3axles": [
+        "k1", "k2", "r_m", "epsilon", "frame_length", "v_max", "psi_max", "x0", "y0", "phi0",
+        "velocity_feedback", "x_d", "y_d", "phi_d", "v_d", "kappa_d",
+        *[f"axle{j}.{q}" for j in (1, 2, 3) for q in ("v_s", "omega_s", "phi_s")],
+        "x_r", "y_r", "phi_r", "v_r", "omega_r", "psi", "e", "theta", "alpha",
+        *[f"axle{j}.{n}" for j in (1, 2, 3) for n in _AXLE_K]],
+})
 
 
 def _units(spec: str) -> dict[str, str]:
@@ -792,7 +824,29 @@ CONTRACT_UNITS: dict[str, dict[str, str]] = {
                          "axle1.x axle1.y:m axle1.phi:rad axle2.x axle2.y:m axle2.phi:rad x_R y_R:m "
                          "phi_R:rad off_tracking:rad"),
 }
+_SIDES_S = " ".join(f"{side}_strain{j}" for side in ("front", "rear") for j in range(1, 6))
+CONTRACT_UNITS.update({
+    "DynamicController_Naxle": _units("wheel_radius half_axle_length:m tau_max:N.m EI:N.m2 frame_length:m "
+                                      "front_x front_y:m front_phi:rad rear_x rear_y:m rear_phi:rad "
+                                      "tau_left tau_right:N.m"),
+    "SensorFusion_Naxle": _units("wheel_radius half_axle_length frame_length frame_thickness x0 y0:m phi0:rad "
+                                 f"theta_left theta_right:rad {_SIDES_S}:1 front_x front_y:m front_phi:rad "
+                                 "front_P11 front_P12:m2 front_P13:m.rad front_P22:m2 front_P23:m.rad "
+                                 "front_P33:rad2 rear_x rear_y:m rear_phi:rad front_rps_x front_rps_y:m "
+                                 "front_rps_phi:rad front_ci_omega:1 rear_rps_x rear_rps_y:m rear_rps_phi:rad "
+                                 "rear_ci_omega:1"),
+    "KinematicController_3axles": _units(
+        "k1:m/s k2:rad/s r_m:m epsilon:1 frame_length:m v_max:m/s psi_max:rad x0 y0:m phi0:rad "
+        "x_d y_d:m phi_d:rad v_d:m/s kappa_d:1/m "
+        + " ".join(f"axle{j}.v_s:m/s axle{j}.omega_s:rad/s axle{j}.phi_s:rad" for j in (1, 2, 3))
+        + " x_r y_r:m phi_r:rad v_r:m/s omega_r:rad/s psi:rad e:m theta alpha:rad "
+        + " ".join(f"axle{i}." + tok for i in (1, 2, 3) for tok in _K_AXLE.split())),
+})
 CONTRACT_TYPES: dict[tuple[str, str], str] = {
+    ("KinematicController_3axles", "velocity_feedback"): "Boolean",
+    ("DynamicController_Naxle", "role"): "String", ("DynamicController_Naxle", "robust"): "Boolean",
+    ("SensorFusion_Naxle", "role"): "String", ("SensorFusion_Naxle", "cooperative"): "Boolean",
+    ("SensorFusion_Naxle", "encoder_cpr"): "Integer", ("SensorFusion_Naxle", "gauge_positions"): "String",
     ("KinematicController", "velocity_feedback"): "Boolean",
     ("DynamicController", "axle"): "Integer", ("DynamicController", "robust"): "Boolean",
     ("SensorFusion", "axle"): "Integer", ("SensorFusion", "cooperative"): "Boolean",
