@@ -20,6 +20,7 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import Sequence
 
 #: exit codes of an interrupted campaign: 128 + the signal number (shell convention)
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -132,7 +133,7 @@ def _main(args: argparse.Namespace, out: Path) -> int:
                                          t.stop_time) for t in trials]
         else:
             trials = _sweep_trials(args)
-        fmu_dir = _ensure_fmus()
+        fmu_dir = _ensure_fmus(trials)
         _check_recording(trials[0], recording, fmu_dir)
     except ValueError as exc:
         print(f"cfmmr campaign: {exc}", file=sys.stderr)
@@ -207,13 +208,37 @@ def sweep_table(out: Path) -> str:
     return format_sweep(agg, units)
 
 
-def _ensure_fmus() -> Path | None:
+def _ensure_fmus(trials: Sequence = ()) -> Path | None:
+    """Build the four project FMUs, and the other project FMUs the trials name (the
+    N-axle ones of a sweep over axles), before the first trial: trials never build."""
     try:
         from ..fmus.build import ensure_built
     except ImportError:
         return None
     paths = ensure_built()
-    return Path(next(iter(paths.values()))).parent if paths else None
+    fmu_dir = Path(next(iter(paths.values()))).parent if paths else None
+    if fmu_dir is not None:
+        more = sorted(_project_fmus_of(trials, fmu_dir) - set(paths))
+        if more:
+            ensure_built(fmu_dir, more)
+    return fmu_dir
+
+
+def _project_fmus_of(trials: Sequence, fmu_dir: Path) -> set[str]:
+    """The project FMUs (by name) the trials' scenarios use; a scenario that does not
+    resolve is skipped here (its trials report why)."""
+    from .scenario import ScenarioError, load_scenario
+    from .scenario.project import is_project_fmu
+
+    names: set[str] = set()
+    for scenario, overrides in dict.fromkeys((t.scenario, tuple(t.overrides)) for t in trials):
+        try:
+            sc = load_scenario(scenario, overrides=overrides, fmu_dir=fmu_dir, validate=False)
+        except (ScenarioError, OSError):
+            continue
+        names |= {spec.fmu.stem for spec in sc.instances.values()
+                  if spec.fmu.parent == fmu_dir and is_project_fmu(spec.fmu.stem)}
+    return names
 
 
 def _parse_tests(text: str | None) -> tuple[int, ...]:
