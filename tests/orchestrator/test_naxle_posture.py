@@ -136,3 +136,21 @@ def test_axles_9_or_1_in_a_file_extending_it_is_its_file_and_line(tmp_path, monk
     captured = capsys.readouterr()
     errors = [line for line in (captured.out + captured.err).splitlines() if "axles" in line]
     assert errors[0].startswith(f"mine.toml:3: axles: axles = {value} is outside 2..8")
+
+
+def test_a_campaign_sweeps_axles_and_builds_every_point_s_fmus_first(tmp_path):
+    from argparse import Namespace
+
+    from cfmmr.orchestrator.cmd_campaign import _project_fmus_of, _sweep_trials
+
+    args = Namespace(sweep=["axles=2,4"], trials=2, what=POSTURE, overrides=["plant.terrain=sand"],
+                     first_seed=1, stop_time=None)
+    trials = _sweep_trials(args)
+    assert [(t.group, t.overrides, t.seed) for t in trials] == [
+        ("axles=2", ("plant.terrain=sand", "axles=2"), 1), ("axles=2", ("plant.terrain=sand", "axles=2"), 2),
+        ("axles=4", ("plant.terrain=sand", "axles=4"), 1), ("axles=4", ("plant.terrain=sand", "axles=4"), 2)]
+    assert _project_fmus_of(trials, tmp_path) == {
+        "KinematicController_2axles", "KinematicController_4axles", "CfmmrPlant_2axles", "CfmmrPlant_4axles",
+        "DynamicController_Naxle", "SensorFusion_Naxle"}
+    with pytest.raises(ValueError, match="a top-level key"):
+        _sweep_trials(Namespace(**{**vars(args), "sweep": ["axels=2,3"]}))
