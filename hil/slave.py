@@ -6,7 +6,7 @@ Variables:
   bound to the axes by their ``torque_port`` (``D1.tau_left`` -> its connection);
 * outputs: the encoder angles bound by ``position_port`` (``axle1.theta_left`` ...)
   = the last valid decoded feedback, held when invalid (never zeroed);
-  ``strain1..N``: from ``[[signal]]`` entries when ``gateway.strain = "signals"``,
+  ``strain1..N`` (``seg<k>.strain1..N`` on an N-axle plant): from ``[[signal]]`` entries when ``gateway.strain = "signals"``,
   otherwise held at their start values (the scenario still runs; S then sees a
   straight frame -- documented in docs/hardware.md);
 * diagnostics: ``<axis>.tau_applied``, ``<axis>.saturated``, ``<axis>.valid``,
@@ -22,6 +22,7 @@ feedback is what arrived before the tick (one-cycle transport delay).
 from __future__ import annotations
 
 import math
+import re
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
@@ -31,6 +32,10 @@ from ..orchestrator.slave import Slave, SlaveError, VariableInfo
 from .config import GatewayConfig, GatewayConfigError, PortBinding
 from .gateway import Gateway
 from ..orchestrator.problems import Problem
+
+
+#: the plant's strain outputs: strain<i> (two axles), seg<k>.strain<i> (N axles)
+_STRAIN = re.compile(r"(seg\d+\.)?strain\d+$")
 
 
 class GatewaySlave(Slave):
@@ -66,7 +71,7 @@ class GatewaySlave(Slave):
         connected = {c.src_var for c in scenario.connections if c.src == self.name}
         missing = []
         for var in sorted(connected - set(self.variables)):
-            if var.startswith("strain"):
+            if _STRAIN.match(var):
                 start = float(starts.get(var, 0.0))
                 if cfg.strain == "signals":
                     add(var, "output", "Real", start, lambda v=var, s=start: gateway.strain_value(v, s))
@@ -90,7 +95,7 @@ class GatewaySlave(Slave):
         add("gw_mode", "output", "Integer", 0, lambda: float(gateway.mode))
         if ground_truth is not None:
             for var in ground_truth():
-                if var not in self.variables and not var.startswith("strain"):
+                if var not in self.variables and not _STRAIN.match(var):
                     add(var, "output", "Real", 0.0, lambda v=var: float(ground_truth()[v]))
         self.feedthrough = {n: set() for n, v in self.variables.items() if v.causality == "output"}
         self._time = 0.0

@@ -66,12 +66,27 @@ class DbcAxisFace:
             self.rig.send(can.Message(arbitration_id=self.fmsg.frame_id, data=self.fmsg.encode(values), is_extended_id=False))
 
 
-class StrainBoardFace:
-    """Publishes the plant's strain1..strainN (``plant.extra``) in DBC messages, each at its own period."""
+#: message -> ((DBC signal, plant output), ...): hil/dbc/cfmmr_strain.dbc on the two-axle plant
+Layout = Sequence[tuple[str, Sequence[tuple[str, str]]]]
+TWO_AXLE_LAYOUT: Layout = (
+    ("Strain_A", (("Strain1", "strain1"), ("Strain2", "strain2"), ("Strain3", "strain3"))),
+    ("Strain_B", (("Strain4", "strain4"), ("Strain5", "strain5"))))
 
-    def __init__(self, rig: Any, dbc_path: str, layout: Sequence[tuple[str, Sequence[tuple[str, str]]]] = (
-            ("Strain_A", (("Strain1", "strain1"), ("Strain2", "strain2"), ("Strain3", "strain3"))),
-            ("Strain_B", (("Strain4", "strain4"), ("Strain5", "strain5")))), period_s: float = 0.01,
+
+def strain_layout(signals: Sequence[Any]) -> Layout:
+    """The board's messages as the gateway file's [[signal]] entries read them (each
+    message once, in the order of its first entry; its signals to their ports, e.g.
+    ``seg2.strain4`` of an N-axle plant); the two-axle layout when there are none."""
+    by_message: dict[str, list[tuple[str, str]]] = {}
+    for s in signals:
+        by_message.setdefault(s.message, []).append((s.signal, s.port))
+    return tuple((m, tuple(sigs)) for m, sigs in by_message.items()) or TWO_AXLE_LAYOUT
+
+
+class StrainBoardFace:
+    """Publishes the plant's strain outputs (``plant.extra``) in DBC messages, each at its own period."""
+
+    def __init__(self, rig: Any, dbc_path: str, layout: Layout = TWO_AXLE_LAYOUT, period_s: float = 0.01,
                  periods: dict[str, float] | None = None):
         self.rig = rig
         db = load_dbc(dbc_path)

@@ -13,6 +13,7 @@ from typing import Any, Callable, Sequence
 import can
 
 from ..config import GatewayConfig
+from .dbc_face import strain_layout
 from .rig import EmulatedRig
 from ..gateway import Gateway, run_startup
 from ..rt import ManualClock, MonotonicClock
@@ -52,7 +53,8 @@ class Harness:
         if add_faces:
             self.rig.add_faces(cfg, face_kwargs)
         if strain_board:
-            self.rig.add_strain_board(strain_board, periods={s.message: s.period_ms / 1000 for s in cfg.signals})
+            self.rig.add_strain_board(strain_board, periods={s.message: s.period_ms / 1000 for s in cfg.signals},
+                                      layout=strain_layout(cfg.signals))
         self.gateway = Gateway(cfg, clock=self.clock, buses={bname: self.gw_bus})
         self.cycles = 0
 

@@ -5,7 +5,9 @@
   (torque held): fast and closed-form, for fault tests and benchmarks.
 * :class:`CfmmrPlantAdapter`: the project's PyBullet plant (``plant.CfmmrPlant``,
   core API of docs/core-api.md) -- the same model the co-simulation uses, so the
-  SIL <-> HIL-sim equivalence test compares like with like.
+  SIL <-> HIL-sim equivalence test compares like with like. Its number of axles
+  is the highest ``axle<j>`` the ports name (two for the four-wheel gateway files,
+  N for a scenario of N axles: the N-module plant of docs/plant.md, "N modules").
 
 Both expose ``axes``, ``torque`` (wheel-side N.m per axis, written by the drives),
 ``theta`` / ``omega`` (wheel rad, rad/s) and ``extra`` (e.g. strain outputs).
@@ -13,6 +15,7 @@ Both expose ``axes``, ``torque`` (wheel-side N.m per axis, written by the drives
 from __future__ import annotations
 
 import math
+import re
 from typing import Any, Mapping, Sequence
 
 from ...components.parameters import DEFAULT
@@ -25,6 +28,17 @@ WHEEL_PORTS: dict[str, tuple[str, str]] = {
     "wheel_rl": ("axle2.tau_left", "axle2.theta_left"),
     "wheel_rr": ("axle2.tau_right", "axle2.theta_right"),
 }
+
+
+_AXLE = re.compile(r"axle(\d+)\.")
+
+
+def axle_count(ports: Mapping[str, tuple[str | None, str | None]]) -> int:
+    """The plant's number of axles for ``ports`` (axis -> (tau input, theta output)):
+    the highest ``axle<j>`` they name, at least two (``CfmmrPlant``'s smallest)."""
+    found = [int(m.group(1)) for pair in ports.values() for name in pair if name
+             for m in [_AXLE.match(name)] if m]
+    return max([2, *found])
 
 
 class WheelPlant:
@@ -65,12 +79,16 @@ class WheelPlant:
 
 
 class CfmmrPlantAdapter:
-    """``plant.CfmmrPlant`` stepped by the drives; ``ports`` maps axis -> (tau input, theta output)."""
+    """``plant.CfmmrPlant`` stepped by the drives; ``ports`` maps axis -> (tau input, theta output).
+    Without a ``core``, the plant is built from ``parameters`` with ``n_axles`` =
+    :func:`axle_count` of the ports unless the parameters give it."""
 
     def __init__(self, core: Any = None, *, ports: Mapping[str, tuple[str, str]] = WHEEL_PORTS, **parameters: Any):
         if core is None:
             from ...plant import CfmmrPlant
-            core = CfmmrPlant(**parameters)
+            n = axle_count(ports)
+            # two axles: the constructor's default, so the four-wheel rig builds the plant it always did
+            core = CfmmrPlant(**({"n_axles": n} if n != 2 and "n_axles" not in parameters else {}), **parameters)
         self.core = core
         self.ports = dict(ports)
         self.axes = list(self.ports)

@@ -212,6 +212,7 @@ def _serve(spec: dict) -> int:
     from ..config import load_gateway_config
     from ..rt import MonotonicClock
     from ..transport import open_bus
+    from .dbc_face import strain_layout
     from .plant import CfmmrPlantAdapter
     from .rig import EmulatedRig
     from .slcan_hub import SlcanTcpHub
@@ -237,7 +238,8 @@ def _serve(spec: dict) -> int:
         rig = EmulatedRig(rig_bus, plant, MonotonicClock(), tick_s=spec["tick_s"], plant_dt=spec["plant_dt"])
         rig.add_faces(cfg)
         if spec["strain_board"]:
-            rig.add_strain_board(spec["strain_board"], periods={s.message: s.period_ms / 1000 for s in cfg.signals})
+            rig.add_strain_board(spec["strain_board"], periods={s.message: s.period_ms / 1000 for s in cfg.signals},
+                                 layout=strain_layout(cfg.signals))
         rig.plant_running = False                     # still while the drives arm
         keys = [k for k, v in plant.extra.items() if isinstance(v, (int, float))][:MAX_OUTPUTS]
         with open(spec["truth"], "r+b") as f, mmap.mmap(f.fileno(), 0) as buf:
