@@ -74,3 +74,27 @@ def test_cli_export_then_run(posture3, tmp_path):
     assert done.returncode == 0, done.stderr
     ts = read_timeseries(tmp_path / "run")
     assert len(ts["time"]) == 21 and f"plant.axle{N}.x" in ts
+
+
+def test_libcosim_runs_the_package_as_our_jacobi_bit_for_bit(posture3, tmp_path):
+    """libcosim's fixed-step algorithm is Jacobi (tests/orchestrator/test_ssp.py): the
+    generated N-axle package on libcosim equals our master in Jacobi mode."""
+    import math
+
+    from cfmmr.orchestrator.runner import run
+    from cfmmr.orchestrator.ssp import read_ssp
+
+    _, ssp = posture3
+    back = read_ssp(ssp, stop_time=0.5)
+    ours = run(back, out_dir=tmp_path / "ours", quiet=True, algorithm="jacobi")
+    lc = run(back, out_dir=tmp_path / "lc", quiet=True, engine="libcosim")
+    assert ours.status == lc.status == "ok"
+    a, b = read_timeseries(ours.out_dir), read_timeseries(lc.out_dir)
+    assert list(a) == list(b) and len(a["time"]) == 51
+    for name in a:
+        if name == "plant.collision":  # Boolean: not observable at t0 on libcosim
+            np.testing.assert_array_equal(a[name][1:], b[name][1:])
+            assert math.isnan(b[name][0])
+            continue
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert lc.summary == ours.summary
