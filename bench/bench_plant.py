@@ -15,6 +15,19 @@ terrain, for three configurations measured in the same run:
 Run from the repository root:
     .venv/bin/python bench/bench_plant.py [--seconds 60] [--repeat 2] [--configs old,new,soil]
                                           [--baseline old] [--breakdown]
+    .venv/bin/python bench/bench_plant.py --axles 2,3,4,5,6 [--seconds 10] [--terrains carpet,sand]
+
+--queries times, on a sand plant, the state queries a physics step could use (the
+four wheels' link states, against the axles' states: the front link, the base pose
+and velocity) and the per-physics-step torques in C against their Python reference
+(plant/_contact.c joint_torques, plant/motor.py joint_torques), in us per call.
+
+--axles measures the default plant ("new") against the number of axle modules N
+(CfmmrPlant(n_axles=N), docs/plant.md "N modules") instead: us per physics step per
+terrain and N, and its ratio to the first N of the list, best of --repeat, the N
+interleaved. Each axle j runs the S-turn's wheel-speed loop with its left-right
+difference scaled by sigma_j / sigma_1 (front +1 .. rear -1: the two-axle
+counter-steer for N = 2).
 
 --breakdown adds one more drive per terrain and configuration with timers around
 PyBullet's stepSimulation, the contact law's call (WheelTerrainContact.apply: one
@@ -49,30 +62,91 @@ PYTHON_LAW = {"soil-py"}
 
 
 def run(terrain: str, seconds: float, n_segments: int, physics_rate: float,
-        model: PlantModel, python_law: bool = False) -> tuple[float, int, float]:
+        model: PlantModel, python_law: bool = False, n_axles: int = 2) -> tuple[float, int, float]:
     """(wall time [s], rock-strike steps, mean |slip|) of one 60 s drive."""
     dt = DEFAULT.rates.dt
     r_w = DEFAULT.geometry.wheel_radius
     with CfmmrPlant(terrain=terrain, seed=1, x0=-1.0, y0=-1.0, n_segments=n_segments,
-                    physics_rate=physics_rate, model=model) as plant:
+                    physics_rate=physics_rate, model=model, n_axles=n_axles) as plant:
         if python_law and plant._contact is not None:
             plant._contact.native = False
+        if n_axles == 2:
+            inputs, wheels, slips, turn = INPUTS, WHEELS, SLIPS, (1.0, -1.0)
+        else:
+            axles = range(1, n_axles + 1)
+            inputs = plant.input_names
+            wheels = tuple(f"axle{j}.theta_{s}" for j in axles for s in ("left", "right"))
+            slips = tuple(f"axle{j}.slip_{s}" for j in axles for s in ("left", "right"))
+            turn = tuple(1.0 - 2.0 * (j - 1) / (n_axles - 1) for j in axles)   # sigma_j / sigma_1
         out = plant.outputs()
-        prev = [out[w] for w in WHEELS]
+        prev = [out[w] for w in wheels]
         steps = int(round(seconds / dt))
         slip = 0.0
         t0 = time.perf_counter()
         for k in range(steps):
             dw = 2.0 * math.sin(2.0 * math.pi * k * dt / 7.0)
             v = 0.2 if (k // 1500) % 2 == 0 else -0.2
-            cmd = (v / r_w - dw, v / r_w + dw, v / r_w + dw, v / r_w - dw)
-            rate = [(out[w] - p) / dt for w, p in zip(WHEELS, prev)]
-            prev = [out[w] for w in WHEELS]
+            cmd = [c for f in turn for c in (v / r_w - f * dw, v / r_w + f * dw)]
+            rate = [(out[w] - p) / dt for w, p in zip(wheels, prev)]
+            prev = [out[w] for w in wheels]
             tau = [max(-0.3, min(0.3, 0.1 * (c - r))) for c, r in zip(cmd, rate)]
-            out = plant.step(dt, dict(zip(INPUTS, tau)))
-            slip += sum(abs(out[s]) for s in SLIPS)
+            out = plant.step(dt, dict(zip(inputs, tau)))
+            slip += sum(abs(out[s]) for s in slips)
         wall = time.perf_counter() - t0
-        return wall, int(out["rock_strike_steps"]), slip / (4 * steps)
+        return wall, int(out["rock_strike_steps"]), slip / (2 * n_axles * steps)
+
+
+def queries(repeat: int) -> None:
+    """us per call of the state queries and of the joint torques (C, Python)."""
+    import timeit
+
+    from cfmmr.plant._pybullet import pb
+    from cfmmr.plant.motor import POLOLU_37D_50_7V2, joint_torques
+
+    try:
+        from cfmmr.plant._contact import joint_torques as native
+    except ImportError:
+        native = None
+    with CfmmrPlant(terrain="sand") as plant:
+        for _ in range(20):
+            plant.step(DEFAULT.rates.dt, {"axle1.tau_left": 0.3})
+        c, b, wheels, front = plant._client, plant._body, plant._wheel_links, plant._front
+        states = pb.getJointStates(b, plant._wheel_idx + plant._frame_idx, c)
+        args = (states, [0.3, 0.2, -0.1, 0.5], (0.01, 0.02, 0.03, 0.04), plant._k, plant._c,
+                POLOLU_37D_50_7V2.line())
+        calls = {"getLinkStates, 4 wheels": lambda: pb.getLinkStates(b, wheels, 1, 1, c),
+                 "getLinkStates, front axle": lambda: pb.getLinkStates(b, [front], 1, 1, c),
+                 "axles: front link + base pose + base velocity": lambda: (
+                     pb.getLinkState(b, front, 1, 1, c), pb.getBasePositionAndOrientation(b, c),
+                     pb.getBaseVelocity(b, c)),
+                 "joint_torques, Python": lambda: joint_torques(*args)}
+        if native is not None:
+            calls["joint_torques, C"] = lambda: native(*args)
+        n = 20000
+        for label, call in calls.items():
+            best = min(timeit.repeat(call, number=n, repeat=repeat)) / n * 1e6
+            print(f"{label:<48} {best:6.2f} us")
+
+
+def axle_sweep(axles: list[int], terrains: list[str], seconds: float, repeat: int, n_segments: int,
+               physics_rate: float) -> None:
+    """The default plant's cost per physics step against the number of axles."""
+    best: dict[tuple[str, int], float] = {}
+    for _ in range(repeat):
+        for terrain in terrains:
+            for n in axles:
+                wall = run(terrain, seconds, n_segments, physics_rate, PlantModel(n_segments=n_segments),
+                           n_axles=n)[0]
+                best[(terrain, n)] = min(wall, best.get((terrain, n), wall))
+    physics_steps = seconds * physics_rate
+    print(f"{'terrain':<10} {'N':>2} {'us/physics step':>16} {'RTF':>6} {f'vs N = {axles[0]}':>9} "
+          f"{'per module':>11}")
+    for terrain in terrains:
+        for n in axles:
+            wall = best[(terrain, n)]
+            per = wall / physics_steps * 1e6
+            print(f"{terrain:<10} {n:2d} {per:16.1f} {seconds / wall:6.1f} "
+                  f"{wall / best[(terrain, axles[0])]:8.2f}x {per / n:11.1f}")
 
 
 class _Timers:
@@ -120,7 +194,23 @@ def main() -> None:
     ap.add_argument("--baseline", default="old", help="the configuration the ratios are against")
     ap.add_argument("--breakdown", action="store_true",
                     help="also time stepSimulation, the contact law's call and the sensing")
+    ap.add_argument("--axles", default="",
+                    help="comma-separated axle counts (2..8): the default plant's cost against N instead")
+    ap.add_argument("--queries", action="store_true",
+                    help="time the state queries and the joint torques instead (us per call)")
     args = ap.parse_args()
+    if args.queries:
+        queries(max(args.repeat, 3))
+        return
+    if args.axles:
+        axles = [int(a) for a in args.axles.split(",") if a.strip()]
+        if any(not 2 <= a <= 8 for a in axles):
+            ap.error(f"--axles must list axle counts from 2 to 8, got {args.axles!r}")
+        print(f"default plant, n_segments {args.n_segments} per frame, physics {args.physics_rate:g} Hz, "
+              f"{args.seconds:g} s simulated, best of {args.repeat}")
+        axle_sweep(axles, [t.strip() for t in args.terrains.split(",") if t.strip()], args.seconds,
+                   args.repeat, args.n_segments, args.physics_rate)
+        return
     configs = [c.strip() for c in args.configs.split(",") if c.strip()]
     terrains = [t.strip() for t in args.terrains.split(",") if t.strip()]
     bad = [c for c in configs + [args.baseline] if c not in CONFIGS]
