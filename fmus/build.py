@@ -143,6 +143,17 @@ def parse_ref(ref: str, backend: str | None = None, fmi: int | None = None) -> t
     return fmu_type, _with_fmi(chosen or default_backend(fmu_type), fmu_type, fmi)
 
 
+def is_project_ref(ref: str) -> bool:
+    """A reference ensure_built can build: project_refs() and the N-axle FMUs
+    (KinematicController_<N>axles, DynamicController_Naxle, SensorFusion_Naxle,
+    CfmmrPlant_<N>axles, with .fmi3 for the native ones)."""
+    try:
+        parse_ref(ref)
+    except ValueError:
+        return False
+    return True
+
+
 def project_refs() -> tuple[str, ...]:
     """Every FMU reference `ensure_built` knows: the types, the '.python' and the
     '.fmi3' variants."""
@@ -168,14 +179,52 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fmi", type=int, choices=FMI_VERSIONS, default=None,
                         help="FMI version (default 2); 3 builds the native controllers as FMI 3.0 "
                              "co-simulation FMUs, written as NAME.fmi3.fmu")
+    parser.add_argument("--axles", type=int, default=None, metavar="N",
+                        help="build the N-axle family instead (N = 2 .. 8): KinematicController_<N>axles, "
+                             "DynamicController_Naxle, SensorFusion_Naxle and the plant CfmmrPlant_<N>axles "
+                             "(docs/fmus.md)")
+
+
+def axle_count_problem(n_axles: int) -> str:
+    """'' for an axle count `cfmmr build --axles` builds, else why not."""
+    from ..components.kinematic.arc import MAX_AXLES
+
+    return "" if 2 <= n_axles <= MAX_AXLES else f"--axles must be from 2 to {MAX_AXLES}, got {n_axles}"
+
+
+def naxle_refs(n_axles: int, fmi: int | None = None) -> list[str]:
+    """The controllers of an N-axle chain, as references: K for N axles, D and S with a role."""
+    from .contract import NAXLE_NAMES, kinematic_name
+
+    return [n + (FMI3_SUFFIX if fmi == 3 else "") for n in (kinematic_name(n_axles), *NAXLE_NAMES)]
+
+
+def build_naxle_plant(n_axles: int, out_dir: Path | None, *, force: bool = False) -> dict[str, Path]:
+    """Build CfmmrPlant_<N>axles (FMI 2.0, the Python backend) where this installation
+    has the N-axle plant (fmus.contract.PLANT_NAXLE_MODULE with spec_for(n_axles));
+    {} where it has not, said on stderr."""
+    from .contract import has_naxle_plant, plant_name
+
+    if not has_naxle_plant():
+        _say(f"cfmmr build: {plant_name(n_axles)} not built: the N-axle plant is not in this installation")
+        return {}
+    return ensure_built(out_dir, [plant_name(n_axles)], force=force)
 
 
 def main(args: argparse.Namespace) -> int:
     from .native import BuildError
 
+    axles = getattr(args, "axles", None)
+    if axles is not None and (axle_count_problem(axles) or args.names):
+        print(f"cfmmr build: {axle_count_problem(axles) or '--axles builds the N-axle family, name no FMU'}",
+              file=sys.stderr)
+        return 2
+    fmi = getattr(args, "fmi", None)
     try:
-        built = ensure_built(args.out, args.names or None, force=args.force,
-                             backend=getattr(args, "backend", None), fmi=getattr(args, "fmi", None))
+        names = naxle_refs(axles, fmi) if axles is not None else args.names or None
+        built = ensure_built(args.out, names, force=args.force, backend=getattr(args, "backend", None), fmi=fmi)
+        if axles is not None and fmi != 3:   # the plant is FMI 2.0 only
+            built.update(build_naxle_plant(axles, args.out, force=args.force))
     except (BuildError, ValueError) as exc:
         print(f"cfmmr build: {exc}", file=sys.stderr)
         return 2 if isinstance(exc, ValueError) else 1

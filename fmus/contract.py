@@ -9,6 +9,7 @@ each built FMU's modelDescription.xml.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import re
 from typing import Any
 
@@ -64,6 +65,11 @@ def is_native(name: str) -> bool:
 def is_known(name: str) -> bool:
     """True for every FMU type spec() resolves by its name (not whether it builds here)."""
     return name in _MODULES or is_native(name) or _PLANT_NAXLE.fullmatch(name) is not None
+
+
+def has_naxle_plant() -> bool:
+    """True where this installation has the N-axle plant's description."""
+    return importlib.util.find_spec(f"{_ROOT_PACKAGE}.{PLANT_NAXLE_MODULE}") is not None
 
 
 def naxle_names(n_axles: int) -> tuple[str, ...]:

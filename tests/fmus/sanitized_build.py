@@ -24,7 +24,8 @@ SANITIZER_ENV = {"ASAN_OPTIONS": "detect_leaks=1:halt_on_error=1:exitcode=86",
                  "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1:exitcode=86"}
 #: the FMU whose states each FMU is handed as foreign ones
 OTHER = {"KinematicController": "SensorFusion", "DynamicController": "KinematicController",
-         "SensorFusion": "KinematicController"}
+         "SensorFusion": "KinematicController", "DynamicController_Naxle": "DynamicController",
+         "SensorFusion_Naxle": "SensorFusion", "KinematicController_3axles": "KinematicController"}
 
 
 def gauge_cases() -> ModuleType:

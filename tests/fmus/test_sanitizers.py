@@ -28,11 +28,13 @@ import pytest
 from fmpy import extract
 
 from cfmmr.fmus.build import ensure_built
-from cfmmr.fmus.contract import NATIVE_NAMES
+from cfmmr.fmus.contract import NATIVE_NAMES, NAXLE_NAMES, kinematic_name, spec as contract_spec
 from external import missing
 from sanitized_build import OTHER, build_host, build_library, run_host, sanitizer_problem, write_strings
 
 FUZZ_CASES = 10_000
+#: the two-axle FMUs and the N-axle ones (K for three axles stands for every N)
+SANITIZED = NATIVE_NAMES + NAXLE_NAMES + (kinematic_name(3),)
 FUZZ_SEED = 20261223
 
 
@@ -43,7 +45,7 @@ def build(tmp_path_factory: pytest.TempPathFactory, fmu_out: Path):
     problem = sanitizer_problem(tmp)
     if problem:
         missing(problem)                       # .ci/run's compiler has them
-    fmus = {2: ensure_built(fmu_out, NATIVE_NAMES), 3: ensure_built(fmu_out, NATIVE_NAMES, fmi=3)}
+    fmus = {2: ensure_built(fmu_out, SANITIZED), 3: ensure_built(fmu_out, SANITIZED, fmi=3)}
     libs: dict[tuple[str, int], tuple[Path, Path]] = {}
 
     def get(name: str, fmi: int) -> tuple[Path, Path]:
@@ -55,6 +57,10 @@ def build(tmp_path_factory: pytest.TempPathFactory, fmu_out: Path):
     get.host = {fmi: build_host(fmi, tmp / f"host_hostile{fmi}") for fmi in (2, 3)}
     get.strings = write_strings(tmp / "strings.hex")
     return get
+
+
+def _has_strings(name: str) -> bool:
+    return any(v.type == "String" for v in contract_spec(name).by_causality("parameter"))
 
 
 def run(build, name: str, fmi: int, *mode: str) -> str:
@@ -72,7 +78,7 @@ def expected_status(label: str) -> int:
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
-@pytest.mark.parametrize("name", NATIVE_NAMES)
+@pytest.mark.parametrize("name", SANITIZED)
 def test_hostile_host_finds_no_sanitizer_report(build, name: str, fmi: int) -> None:
     out = run(build, name, fmi, "hostile")
     checks = dict(re.findall(r"^check (\S+) (-?\d+)$", out, re.M))
@@ -85,7 +91,7 @@ def test_hostile_host_finds_no_sanitizer_report(build, name: str, fmi: int) -> N
             "long_name_5000", "long_name_5000_logged", "interleaved_steps", "state_of_a_into_b", "reset_a",
             "restart_a", "state_into_reset_a", "free_null_pointer", "free_null_state", "steps_up_to_stop_time",
             "step_past_stop_time"}
-    if name != "KinematicController":   # the FMUs with String parameters
+    if _has_strings(name):   # the FMUs with String parameters
         must |= {"set_string_own_pointer", "set_string_own_pointer_unchanged", "string_of_255_characters",
                  "string_of_256_characters", "string_null"}
     assert must <= set(checks), sorted(must - set(checks))
@@ -99,7 +105,7 @@ def test_hostile_host_finds_no_sanitizer_report(build, name: str, fmi: int) -> N
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
-@pytest.mark.parametrize("name", NATIVE_NAMES)
+@pytest.mark.parametrize("name", SANITIZED)
 def test_seeded_mutation_fuzzer_finds_no_sanitizer_report(build, name: str, fmi: int) -> None:
     out = run(build, name, fmi, "fuzz", str(FUZZ_SEED), str(FUZZ_CASES))
     m = re.search(r"^fuzz cases (\d+) strings (\d+) states_accepted (\d+)$", out, re.M)
@@ -108,4 +114,4 @@ def test_seeded_mutation_fuzzer_finds_no_sanitizer_report(build, name: str, fmi:
     assert cases == FUZZ_CASES
     # both outcomes occur: the fuzzer reaches SetFMUstate and the steps after it
     assert 0 < accepted < cases - strings
-    assert (strings > 0) == (name != "KinematicController")
+    assert (strings > 0) == _has_strings(name)
