@@ -30,12 +30,15 @@ from external import missing, need
 from test_dynamic_controller import DynamicControllerCase
 from test_kinematic_controller import KinematicControllerCase
 from test_sensor_fusion import SensorFusionCase
+from test_naxle_fmus import (DynamicControllerNaxleCase, KinematicController3AxlesCase,
+                             SensorFusionNaxleCase)
 
 from cfmmr.fmus.build import ensure_built
 from cfmmr.fmus.contract import spec as contract_spec
 
 ROOT = Path(__file__).resolve().parents[2]
-CASES = {c.NAME: c for c in (KinematicControllerCase, DynamicControllerCase, SensorFusionCase)}
+CASES = {c.NAME: c for c in (KinematicControllerCase, DynamicControllerCase, SensorFusionCase,
+                              DynamicControllerNaxleCase, SensorFusionNaxleCase, KinematicController3AxlesCase)}
 NAMES = list(CASES)
 N = 60
 FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
@@ -124,7 +127,7 @@ def run(inst: Any, inputs: Callable[[int], dict[str, Any]], n: int, k0: int = 0,
 
 @pytest.fixture(scope="module")
 def fmi3_fmus(fmu_out: Path) -> dict[str, Path]:
-    return ensure_built(fmu_out, None, fmi=3)
+    return ensure_built(fmu_out, NAMES, fmi=3)
 
 
 @pytest.fixture(scope="module")

@@ -12,13 +12,15 @@ import pytest
 from fmpy import extract
 from fmpy.fmi2 import fmi2FMUstate
 
-from cfmmr.fmus.contract import NATIVE_NAMES
+from cfmmr.fmus.contract import NATIVE_NAMES, NAXLE_NAMES, kinematic_name
 from fmu_harness import STATUS_ERROR, Instance, call_status
 
 H = 0.01
+#: the two-axle FMUs and the N-axle ones (K for three axles stands for every N)
+NAMES = NATIVE_NAMES + NAXLE_NAMES + (kinematic_name(3),)
 
 
-@pytest.mark.parametrize("name", NATIVE_NAMES)
+@pytest.mark.parametrize("name", NAMES)
 def test_a_step_past_the_stop_time_is_an_error(name: str, built_fmu, tmp_path) -> None:
     fmu = built_fmu(name)
     inst = Instance(fmu, extract(str(fmu), unzipdir=str(tmp_path / "x")))
@@ -48,7 +50,7 @@ def test_no_stop_time_means_no_limit(built_fmu, tmp_path) -> None:
     inst.free()
 
 
-@pytest.mark.parametrize("name", NATIVE_NAMES)
+@pytest.mark.parametrize("name", NAMES)
 def test_free_of_a_null_state_is_ignored_and_wrong_lengths_are_named(name: str, built_fmu, tmp_path) -> None:
     fmu = built_fmu(name)
     inst = Instance(fmu, extract(str(fmu), unzipdir=str(tmp_path / "x")))

@@ -27,7 +27,7 @@ from typing import Any
 import pytest
 from fmpy import extract, read_model_description
 
-from cfmmr.fmus.contract import NATIVE_NAMES, spec as contract_spec
+from cfmmr.fmus.contract import NATIVE_NAMES, NAXLE_NAMES, kinematic_name, spec as contract_spec
 from cfmmr.fmus.native import fmi_headers
 from external import IN_CI, missing, need
 from fmu_harness import parse_host_outputs, run_c_host, run_core
@@ -50,6 +50,20 @@ CASES: dict[str, dict[str, Any]] = {
                                 "n_y": -1.3, "n_P11": 1e-4, "n_P22": 1e-4, "n_P33": 1e-3},
                      "nan": "n_phi", "bad": ("frame_thickness", -1.0)},
 }
+# The N-axle FMUs at their start values (role front: the rear neighbour is read).
+CASES.update({
+    "DynamicController_Naxle": {"params": {"K1": 25.0},
+                                "inputs": {"x_r": 0.05, "v_r": 0.2, "omega_r": 0.1, "x_s": 0.0, "rear_x": -0.4499},
+                                "nan": "v_s", "bad": ("tau_max", -1.0)},
+    "SensorFusion_Naxle": {"params": {"x0": -1.1, "y0": -1.3},
+                           "inputs": {"theta_left": 0.3, "theta_right": 0.31, "rear_strain3": 2e-4, "rear_x": -1.55,
+                                      "rear_y": -1.3, "rear_P11": 1e-4, "rear_P22": 1e-4, "rear_P33": 1e-3},
+                           "nan": "rear_phi", "bad": ("frame_thickness", -1.0)},
+    kinematic_name(3): {**CASES["KinematicController"],
+                        "inputs": {**CASES["KinematicController"]["inputs"], "axle3.v_s": 0.1}},
+})
+#: the two-axle FMUs and the N-axle ones (K for three axles stands for every N)
+HOSTED = NATIVE_NAMES + NAXLE_NAMES + (kinematic_name(3),)
 
 # check label -> (expected status, text the messages of that check must contain)
 EXPECTED = {
@@ -158,7 +172,7 @@ def wine(tmp_path_factory: pytest.TempPathFactory):
     subprocess.run([server, "-k"], env=env, timeout=60, **quiet)
 
 
-@pytest.mark.parametrize("name", NATIVE_NAMES)
+@pytest.mark.parametrize("name", HOSTED)
 def test_linux_c_host_session(name: str, built_fmu, linux_host: Path, tmp_path: Path) -> None:
     fmu = built_fmu(name)
     unzip = extract(str(fmu), unzipdir=str(tmp_path / "x"))
@@ -168,7 +182,7 @@ def test_linux_c_host_session(name: str, built_fmu, linux_host: Path, tmp_path: 
     assert_session(name, res.stdout, res.returncode, 1e-12)
 
 
-@pytest.mark.parametrize("name", NATIVE_NAMES)
+@pytest.mark.parametrize("name", HOSTED)
 def test_win64_c_host_under_wine(name: str, built_fmu, win64_host: Path, wine, tmp_path: Path) -> None:
     """The win64 DLL through a win64 host: the same script and checks. The DLL's
     math library (msvcrt/mingw-w64) is not glibc's, so the numbers are compared to

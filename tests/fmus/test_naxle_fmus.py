@@ -46,9 +46,8 @@ def _d_inputs(k: int, lead: float) -> dict[str, float]:
             "rear_x": x_s - 0.4498, "rear_y": -0.0001 * k, "rear_phi": -0.004}
 
 
-class TestDynamicControllerNaxle(NativeChecks, Conformance):
+class DynamicControllerNaxleCase(Conformance):
     NAME = "DynamicController_Naxle"
-    BACKEND = "native"
     PARAMS = {"role": "inner", "K1": 25.0}
     OTHER_PARAMS = {"role": "inner", "robust": False}
     BAD_PARAMS = [("role", "middle", "role"), ("frame_model", "spline", "frame_model"),
@@ -76,9 +75,8 @@ def _s_inputs(k: int, shift: float) -> dict[str, float]:
     return row
 
 
-class TestSensorFusionNaxle(NativeChecks, Conformance):
+class SensorFusionNaxleCase(Conformance):
     NAME = "SensorFusion_Naxle"
-    BACKEND = "native"
     PARAMS = {"role": "inner", "x0": _C1[0], "y0": _C1[1], "phi0": _C1[2]}
     OTHER_PARAMS = {"role": "inner", "x0": _C1[0] - L, "y0": _C1[1], "phi0": _C1[2], "bias_seed": 7}
     BAD_PARAMS = [("role", "lone", "role"), ("encoder_cpr", 0, "encoder_cpr"),
@@ -89,11 +87,6 @@ class TestSensorFusionNaxle(NativeChecks, Conformance):
     def inputs(k: int) -> dict[str, float]:
         return _s_inputs(k, 0.0)
 
-    def test_is_at_most_100_kb(self, fmu) -> None:
-        """It carries the two-axle S core and the N-axle one (binaries and sources):
-        104 KB, over the 100 KB of the other native FMUs (a known miss, docs/fmus.md);
-        held to 110 KB."""
-        assert fmu.stat().st_size <= 110 * 1024
 
     def inputs_other(self, k: int) -> dict[str, float]:
         return _s_inputs(k, -L)
@@ -110,14 +103,31 @@ def _k_inputs(k: int) -> dict[str, float]:
     return row
 
 
-class TestKinematicController3Axles(NativeChecks, Conformance):
+class KinematicController3AxlesCase(Conformance):
     NAME = kinematic_name(3)
-    BACKEND = "native"
     PARAMS = {"k1": 0.25, "x0": -1.0, "y0": -0.8, "phi0": 0.3}
     OTHER_PARAMS = {"velocity_feedback": True, "x0": 0.5}
     BAD_PARAMS = [("frame_length", -0.45, "frame_length"), ("psi_max", 2.0, "psi_max"),
                   ("k2", math.nan, "k2")]
     inputs = staticmethod(_k_inputs)
+
+
+class TestDynamicControllerNaxle(NativeChecks, DynamicControllerNaxleCase):
+    """The native FMU (the only build of the N-axle types)."""
+
+
+class TestSensorFusionNaxle(NativeChecks, SensorFusionNaxleCase):
+    """The native FMU (the only build of the N-axle types)."""
+
+    def test_is_at_most_100_kb(self, fmu) -> None:
+        """It carries the two-axle S core and the N-axle one (binaries and sources):
+        104 KB, over the 100 KB of the other native FMUs (a known miss, docs/fmus.md);
+        held to 110 KB."""
+        assert fmu.stat().st_size <= 110 * 1024
+
+
+class TestKinematicController3Axles(NativeChecks, KinematicController3AxlesCase):
+    """The native FMU for three axles (the differential runs below cover N = 2 .. 8)."""
 
 
 # ------------------------------------------------------------------ differential
