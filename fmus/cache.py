@@ -11,6 +11,13 @@ therefore never rebuild each other's FMUs, and running from any folder writes
 nothing there (no ``./build/fmus``). Each FMU's own fingerprint (its
 resources/cfmmr_build.json) still decides whether it is up to date.
 
+The N-axle FMUs key on N by their file: K for N axles is its own type,
+``KinematicController_<N>axles.fmu`` (and ``CfmmrPlant_<N>axles.fmu``), whose
+fingerprint hashes its N-sized description; D and S with a role are one FMU for
+every N. The FMUs of several N sit side by side in one folder, and building one
+N leaves the others up to date (tests/fmus/test_naxle_fmus.py::
+test_cli_build_axles_builds_the_family_and_refuses_a_count_outside_2_to_8).
+
 `scratch_dir()` holds what a build needs besides its output (the builders' lock
 files, the compiled pythonfmu shim), so that ``cfmmr build --out DIR`` leaves
 only the FMUs in DIR.

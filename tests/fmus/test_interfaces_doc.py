@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from cfmmr.fmus.contract import FMU_NAMES, spec
+from cfmmr.fmus.contract import FMU_NAMES, NAXLE_NAMES, kinematic_name, spec
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "interfaces.md"
 _ROW = re.compile(r"^\| `([^`]+)` \| (\w+) \| (\w+) \| ([^|]*) \| ([^|]*) \| [^|]* \| (v1|added) \|")
@@ -36,11 +36,15 @@ def _rows_by_section() -> dict[str, list[tuple[str, ...]]]:
     return rows
 
 
-@pytest.mark.parametrize("name", FMU_NAMES)
-def test_the_page_lists_every_declared_variable_as_declared(name: str) -> None:
-    documented = _rows_by_section().get(name)
-    assert documented, f"docs/interfaces.md has no variable table under '## {name}'"
+#: section -> the FMU type its table lists (K for N axles: the page's table is N = 3)
+SECTIONS = {**{n: n for n in FMU_NAMES + NAXLE_NAMES}, "KinematicController_<N>axles": kinematic_name(3)}
+
+
+@pytest.mark.parametrize("section", SECTIONS)
+def test_the_page_lists_every_declared_variable_as_declared(section: str) -> None:
+    documented = _rows_by_section().get(section)
+    assert documented, f"docs/interfaces.md has no variable table under '## {section}'"
     declared = [(v.name, v.causality, v.type, v.unit or "-", _start_text(v.start),
-                 "v1" if v.contract else "added") for v in spec(name).variables]
+                 "v1" if v.contract else "added") for v in spec(SECTIONS[section]).variables]
     assert documented == declared
 

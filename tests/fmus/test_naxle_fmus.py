@@ -247,3 +247,45 @@ def test_s_fmu_in_every_role_of_an_n_axle_chain_equals_the_python_core(n: int, u
                     row[f"{side}_{c}"] *= 1e-6
         core = NaxleSensorFusion(**params)
         _compare("SensorFusion_Naxle", params, core, inputs, fmu, unzip, False, f"N={n} axle {j} {role}")
+
+
+# ------------------------------------------------------------------ build
+
+
+def test_cli_build_axles_builds_the_family_and_refuses_a_count_outside_2_to_8(fmu_out, tmp_path) -> None:
+    """`cfmmr build --axles N`: K for N axles, D and S with a role (the plant where the
+    installation has it, else a line saying so); N = 1 or 9 is invalid input (exit 2)
+    naming the range; the FMUs of two N sit side by side in one folder (the build
+    folder and each FMU's fingerprint key on N: K_3 stays up to date when K_4 is built)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from fmpy import read_model_description
+
+    from cfmmr.fmus.contract import has_naxle_plant, plant_name
+
+    cfmmr = str(Path(sys.executable).parent / "cfmmr")
+    for bad in ("1", "9"):
+        res = subprocess.run([cfmmr, "build", "--axles", bad, "--out", str(tmp_path)], capture_output=True,
+                             text=True, timeout=120)
+        assert res.returncode == 2 and f"--axles must be from 2 to 8, got {bad}" in res.stderr, res.stderr
+    assert not list(tmp_path.iterdir())
+    stamps = {}
+    for n in (3, 4, 3):
+        res = subprocess.run([cfmmr, "build", "--axles", str(n), "--out", str(fmu_out)], capture_output=True,
+                             text=True, timeout=600)
+        assert res.returncode == 0, res.stderr
+        built = dict(line.split(": ", 1) for line in res.stdout.splitlines())
+        assert {kinematic_name(n), "DynamicController_Naxle", "SensorFusion_Naxle"} <= set(built)
+        assert (plant_name(n) in built) == has_naxle_plant()
+        if not has_naxle_plant():
+            assert f"{plant_name(n)} not built" in res.stderr
+        k = Path(built[kinematic_name(n)])
+        assert k.name == f"{kinematic_name(n)}.fmu"
+        md = read_model_description(str(k))
+        assert [v.name for v in md.modelVariables if v.name.endswith(".x_r")] == \
+            [f"axle{j}.x_r" for j in range(1, n + 1)]
+        stamps.setdefault(n, []).append((k.stat().st_mtime_ns, md.guid))
+    assert stamps[3][0] == stamps[3][1]              # not rebuilt
+    assert stamps[3][0][1] != stamps[4][0][1]        # another FMU, another GUID
