@@ -20,6 +20,8 @@
 #ifndef CFMMR_NAXLE_H
 #define CFMMR_NAXLE_H
 
+#include <string.h>
+
 #include "cfmmr_common.h"
 
 #ifdef __cplusplus
@@ -30,6 +32,15 @@ extern "C" {
 #define CFMMR_ROLE_FRONT 0      /* axle 1: a rear neighbour only */
 #define CFMMR_ROLE_INNER 1      /* axles 2 .. N - 1: a front and a rear neighbour */
 #define CFMMR_ROLE_REAR 2       /* axle N: a front neighbour only */
+
+/* The role a name gives ("front", "inner", "rear": components/roles.py ROLES),
+ * or -1 for any other text (the N-axle FMUs' String parameter role). */
+static inline int cfmmr_naxle_role_of(const char *name)
+{
+    return strcmp(name, "front") == 0 ? CFMMR_ROLE_FRONT
+         : strcmp(name, "inner") == 0 ? CFMMR_ROLE_INNER
+         : strcmp(name, "rear") == 0 ? CFMMR_ROLE_REAR : -1;
+}
 
 #ifdef __cplusplus
 }

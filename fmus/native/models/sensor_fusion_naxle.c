@@ -11,13 +11,8 @@ int model_initialize(ModelData *m, char *msg, size_t nmsg)
 {
     const char *role = m->strings[CF_STR_ROLE], *ci_form = m->strings[CF_STR_CI_FORM];
     m->core = m->params;
-    if (strcmp(role, "front") == 0) {
-        m->core.role = CFMMR_ROLE_FRONT;
-    } else if (strcmp(role, "inner") == 0) {
-        m->core.role = CFMMR_ROLE_INNER;
-    } else if (strcmp(role, "rear") == 0) {
-        m->core.role = CFMMR_ROLE_REAR;
-    } else {
+    m->core.role = cfmmr_naxle_role_of(role);
+    if (m->core.role < 0) {
         snprintf(msg, nmsg, "parameter role must be front, inner or rear, got '%s'", role);
         return 1;
     }
