@@ -60,6 +60,7 @@ AS_IS = [
     "cfmmr info SensorFusion",
     "cfmmr build --out dist/fmus",
     "cfmmr build --fmi 3",
+    "cfmmr build --axles 4",
     "cfmmr export-ssp builtin:table1/test1 -o test1.ssp",
 ]
 
