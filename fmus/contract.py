@@ -16,7 +16,7 @@ from typing import Any
 from .runtime.spec import ModelSpec, Variable
 
 __all__ = ["FMU_NAMES", "NATIVE_NAMES", "NAXLE_NAMES", "is_known", "is_native", "kinematic_name",
-           "naxle_names", "plant_name", "UNITS", "ModelSpec", "Variable", "native_mapping", "spec", "specs"]
+           "plant_name", "has_naxle_plant", "UNITS", "ModelSpec", "Variable", "native_mapping", "spec", "specs"]
 
 _ROOT_PACKAGE = __package__.split(".")[0]
 
@@ -40,7 +40,7 @@ _NAXLE_MODULES: dict[str, str] = {
 }
 NAXLE_NAMES: tuple[str, ...] = tuple(_NAXLE_MODULES)
 # ... and K, generated per N (KinematicController_<N>axles, N = 2 .. 8); the
-# N-axle plant CfmmrPlant_<N>axles comes from plant_spec_for (the plant's folder).
+# N-axle plant CfmmrPlant_<N>axles comes from spec_for(N) of PLANT_NAXLE_MODULE.
 _K_NAXLE = re.compile(r"KinematicController_(\d+)axles")
 _PLANT_NAXLE = re.compile(r"CfmmrPlant_(\d+)axles")
 #: the N-axle plant's description module, which provides spec_for(n_axles)
@@ -57,24 +57,26 @@ def plant_name(n_axles: int) -> str:
     return f"CfmmrPlant_{n_axles}axles"
 
 
+def _in_range(pattern: "re.Pattern[str]", name: str) -> bool:
+    from ..components.kinematic.arc import MAX_AXLES
+
+    m = pattern.fullmatch(name)
+    return m is not None and 2 <= int(m.group(1)) <= MAX_AXLES
+
+
 def is_native(name: str) -> bool:
     """True for the FMU types with a C core (built native by default)."""
-    return name in NATIVE_NAMES or name in NAXLE_NAMES or _K_NAXLE.fullmatch(name) is not None
+    return name in NATIVE_NAMES or name in NAXLE_NAMES or _in_range(_K_NAXLE, name)
 
 
 def is_known(name: str) -> bool:
     """True for every FMU type spec() resolves by its name (not whether it builds here)."""
-    return name in _MODULES or is_native(name) or _PLANT_NAXLE.fullmatch(name) is not None
+    return name in _MODULES or is_native(name) or _in_range(_PLANT_NAXLE, name)
 
 
 def has_naxle_plant() -> bool:
     """True where this installation has the N-axle plant's description."""
     return importlib.util.find_spec(f"{_ROOT_PACKAGE}.{PLANT_NAXLE_MODULE}") is not None
-
-
-def naxle_names(n_axles: int) -> tuple[str, ...]:
-    """The FMU types of an N-axle chain: K_N, D and S with a role, the N-axle plant."""
-    return (kinematic_name(n_axles), *NAXLE_NAMES, plant_name(n_axles))
 
 # Every unit a variable may use, as SI base-unit exponents (FMI 2.0 BaseUnit:
 # kg, m, s, A, K, mol, cd, rad) and display units (name, factor).

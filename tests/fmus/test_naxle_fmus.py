@@ -289,3 +289,20 @@ def test_cli_build_axles_builds_the_family_and_refuses_a_count_outside_2_to_8(fm
         stamps.setdefault(n, []).append((k.stat().st_mtime_ns, md.guid))
     assert stamps[3][0] == stamps[3][1]              # not rebuilt
     assert stamps[3][0][1] != stamps[4][0][1]        # another FMU, another GUID
+
+
+def test_the_n_axle_types_are_project_references_native_only() -> None:
+    """What a scenario may name (fmus.build.is_project_ref) and what it may not."""
+    from cfmmr.fmus.build import is_project_ref, parse_ref
+
+    for ref in ("KinematicController_2axles", "KinematicController_8axles.fmi3", "DynamicController_Naxle",
+                "SensorFusion_Naxle.fmi3", "CfmmrPlant_3axles", "KinematicController", "CfmmrPlant"):
+        assert is_project_ref(ref), ref
+    for ref in ("KinematicController_1axles", "KinematicController_9axles", "DynamicController_Naxle.python",
+                "SensorFusion_3axles", "KinematicController_axles"):
+        assert not is_project_ref(ref), ref
+    with pytest.raises(ValueError, match="native FMUs only"):
+        parse_ref("SensorFusion_Naxle.python")
+    assert parse_ref("DynamicController_Naxle", backend="python")[1].name == "native"
+    with pytest.raises(ValueError, match="N = 2 .. 8"):
+        contract_spec("KinematicController_9axles")
