@@ -46,9 +46,8 @@ def _d_inputs(k: int, lead: float) -> dict[str, float]:
             "rear_x": x_s - 0.4498, "rear_y": -0.0001 * k, "rear_phi": -0.004}
 
 
-class TestDynamicControllerNaxle(NativeChecks, Conformance):
+class DynamicControllerNaxleCase(Conformance):
     NAME = "DynamicController_Naxle"
-    BACKEND = "native"
     PARAMS = {"role": "inner", "K1": 25.0}
     OTHER_PARAMS = {"role": "inner", "robust": False}
     BAD_PARAMS = [("role", "middle", "role"), ("frame_model", "spline", "frame_model"),
@@ -76,9 +75,8 @@ def _s_inputs(k: int, shift: float) -> dict[str, float]:
     return row
 
 
-class TestSensorFusionNaxle(NativeChecks, Conformance):
+class SensorFusionNaxleCase(Conformance):
     NAME = "SensorFusion_Naxle"
-    BACKEND = "native"
     PARAMS = {"role": "inner", "x0": _C1[0], "y0": _C1[1], "phi0": _C1[2]}
     OTHER_PARAMS = {"role": "inner", "x0": _C1[0] - L, "y0": _C1[1], "phi0": _C1[2], "bias_seed": 7}
     BAD_PARAMS = [("role", "lone", "role"), ("encoder_cpr", 0, "encoder_cpr"),
@@ -89,11 +87,6 @@ class TestSensorFusionNaxle(NativeChecks, Conformance):
     def inputs(k: int) -> dict[str, float]:
         return _s_inputs(k, 0.0)
 
-    def test_is_at_most_100_kb(self, fmu) -> None:
-        """It carries the two-axle S core and the N-axle one (binaries and sources):
-        104 KB, over the 100 KB of the other native FMUs (a known miss, docs/fmus.md);
-        held to 110 KB."""
-        assert fmu.stat().st_size <= 110 * 1024
 
     def inputs_other(self, k: int) -> dict[str, float]:
         return _s_inputs(k, -L)
@@ -110,14 +103,31 @@ def _k_inputs(k: int) -> dict[str, float]:
     return row
 
 
-class TestKinematicController3Axles(NativeChecks, Conformance):
+class KinematicController3AxlesCase(Conformance):
     NAME = kinematic_name(3)
-    BACKEND = "native"
     PARAMS = {"k1": 0.25, "x0": -1.0, "y0": -0.8, "phi0": 0.3}
     OTHER_PARAMS = {"velocity_feedback": True, "x0": 0.5}
     BAD_PARAMS = [("frame_length", -0.45, "frame_length"), ("psi_max", 2.0, "psi_max"),
                   ("k2", math.nan, "k2")]
     inputs = staticmethod(_k_inputs)
+
+
+class TestDynamicControllerNaxle(NativeChecks, DynamicControllerNaxleCase):
+    """The native FMU (the only build of the N-axle types)."""
+
+
+class TestSensorFusionNaxle(NativeChecks, SensorFusionNaxleCase):
+    """The native FMU (the only build of the N-axle types)."""
+
+    def test_is_at_most_100_kb(self, fmu) -> None:
+        """It carries the two-axle S core and the N-axle one (binaries and sources):
+        104 KB, over the 100 KB of the other native FMUs (a known miss, docs/fmus.md);
+        held to 110 KB."""
+        assert fmu.stat().st_size <= 110 * 1024
+
+
+class TestKinematicController3Axles(NativeChecks, KinematicController3AxlesCase):
+    """The native FMU for three axles (the differential runs below cover N = 2 .. 8)."""
 
 
 # ------------------------------------------------------------------ differential
@@ -237,3 +247,62 @@ def test_s_fmu_in_every_role_of_an_n_axle_chain_equals_the_python_core(n: int, u
                     row[f"{side}_{c}"] *= 1e-6
         core = NaxleSensorFusion(**params)
         _compare("SensorFusion_Naxle", params, core, inputs, fmu, unzip, False, f"N={n} axle {j} {role}")
+
+
+# ------------------------------------------------------------------ build
+
+
+def test_cli_build_axles_builds_the_family_and_refuses_a_count_outside_2_to_8(fmu_out, tmp_path) -> None:
+    """`cfmmr build --axles N`: K for N axles, D and S with a role (the plant where the
+    installation has it, else a line saying so); N = 1 or 9 is invalid input (exit 2)
+    naming the range; the FMUs of two N sit side by side in one folder (the build
+    folder and each FMU's fingerprint key on N: K_3 stays up to date when K_4 is built)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from fmpy import read_model_description
+
+    from cfmmr.fmus.contract import has_naxle_plant, plant_name
+
+    cfmmr = str(Path(sys.executable).parent / "cfmmr")
+    for bad in ("1", "9"):
+        res = subprocess.run([cfmmr, "build", "--axles", bad, "--out", str(tmp_path)], capture_output=True,
+                             text=True, timeout=120)
+        assert res.returncode == 2 and f"--axles must be from 2 to 8, got {bad}" in res.stderr, res.stderr
+    assert not list(tmp_path.iterdir())
+    stamps = {}
+    for n in (3, 4, 3):
+        res = subprocess.run([cfmmr, "build", "--axles", str(n), "--out", str(fmu_out)], capture_output=True,
+                             text=True, timeout=600)
+        assert res.returncode == 0, res.stderr
+        built = dict(line.split(": ", 1) for line in res.stdout.splitlines())
+        assert {kinematic_name(n), "DynamicController_Naxle", "SensorFusion_Naxle"} <= set(built)
+        assert (plant_name(n) in built) == has_naxle_plant()
+        if not has_naxle_plant():
+            assert f"{plant_name(n)} not built" in res.stderr
+        k = Path(built[kinematic_name(n)])
+        assert k.name == f"{kinematic_name(n)}.fmu"
+        md = read_model_description(str(k))
+        assert [v.name for v in md.modelVariables if v.name.endswith(".x_r")] == \
+            [f"axle{j}.x_r" for j in range(1, n + 1)]
+        stamps.setdefault(n, []).append((k.stat().st_mtime_ns, md.guid))
+    assert stamps[3][0] == stamps[3][1]              # not rebuilt
+    assert stamps[3][0][1] != stamps[4][0][1]        # another FMU, another GUID
+
+
+def test_the_n_axle_types_are_project_references_native_only() -> None:
+    """What a scenario may name (fmus.build.is_project_ref) and what it may not."""
+    from cfmmr.fmus.build import is_project_ref, parse_ref
+
+    for ref in ("KinematicController_2axles", "KinematicController_8axles.fmi3", "DynamicController_Naxle",
+                "SensorFusion_Naxle.fmi3", "CfmmrPlant_3axles", "KinematicController", "CfmmrPlant"):
+        assert is_project_ref(ref), ref
+    for ref in ("KinematicController_1axles", "KinematicController_9axles", "DynamicController_Naxle.python",
+                "SensorFusion_3axles", "KinematicController_axles"):
+        assert not is_project_ref(ref), ref
+    with pytest.raises(ValueError, match="native FMUs only"):
+        parse_ref("SensorFusion_Naxle.python")
+    assert parse_ref("DynamicController_Naxle", backend="python")[1].name == "native"
+    with pytest.raises(ValueError, match="N = 2 .. 8"):
+        contract_spec("KinematicController_9axles")
