@@ -22,14 +22,14 @@ FMI3_FMUS = tuple(f"{n}.fmi3" for n in PROJECT_FMUS if n != "CfmmrPlant")
 
 
 def is_project_fmu(ref: str) -> bool:
-    """A reference fmus.build.ensure_built can build (fmus.build.project_refs()), the
-    N-axle types (``KinematicController_<N>axles``, ``DynamicController_Naxle``, ...,
-    fmus.contract.is_known) included."""
+    """A reference fmus.build.ensure_built can build: fmus.build.project_refs() and the
+    N-axle FMUs (``KinematicController_<N>axles``, ``DynamicController_Naxle``, ...,
+    fmus.build.is_project_ref)."""
     if ref in PROJECT_FMUS or ref in PYTHON_BACKED_FMUS or ref in FMI3_FMUS:
         return True
-    from ...fmus.contract import is_known
+    from ...fmus.build import is_project_ref
 
-    return is_known(ref.removesuffix(".python").removesuffix(".fmi3"))
+    return is_project_ref(ref)
 
 #: builds the named project FMUs into a folder; raises when it cannot
 Builder = Callable[[Sequence[str], Path], object]
