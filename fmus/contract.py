@@ -15,7 +15,7 @@ from typing import Any
 
 from .runtime.spec import ModelSpec, Variable
 
-__all__ = ["FMU_NAMES", "NATIVE_NAMES", "NAXLE_NAMES", "is_known", "is_native", "kinematic_name",
+__all__ = ["FMU_NAMES", "NATIVE_NAMES", "NAXLE_NAMES", "is_generated", "is_known", "is_native", "kinematic_name",
            "plant_name", "has_naxle_plant", "UNITS", "ModelSpec", "Variable", "native_mapping", "spec", "specs"]
 
 _ROOT_PACKAGE = __package__.split(".")[0]
@@ -67,6 +67,12 @@ def _in_range(pattern: "re.Pattern[str]", name: str) -> bool:
 def is_native(name: str) -> bool:
     """True for the FMU types with a C core (built native by default)."""
     return name in NATIVE_NAMES or name in NAXLE_NAMES or _in_range(_K_NAXLE, name)
+
+
+def is_generated(name: str) -> bool:
+    """Whether `name` is a generated plant type: CfmmrPlant_<N>axles, N = 2 .. 8."""
+    plant = _PLANT_NAXLE.fullmatch(name)
+    return plant is not None and 2 <= int(plant.group(1)) <= 8
 
 
 def is_known(name: str) -> bool:
