@@ -21,7 +21,7 @@ import pytest
 
 from cfmmr.components.kinematic import KinematicController
 from cfmmr.components.parameters import DEFAULT
-from cfmmr.fmus.contract import naxle_names
+from cfmmr.fmus.contract import NAXLE_NAMES, kinematic_name, plant_name
 from cfmmr.orchestrator import cli
 from cfmmr.orchestrator.scenario import PROJECT_FMUS, build_project_fmus
 
@@ -36,7 +36,8 @@ BUDGET = 0.05              # [m] E_d + E_s: the Table I criterion's 5 cm
 def fmu_dir(tmp_path_factory) -> Path:
     """The two-axle and the two- and three-axle FMUs, and the hand-written Integrator and Gain."""
     out = tmp_path_factory.mktemp("fmus")
-    build_project_fmus([*PROJECT_FMUS, *dict.fromkeys(naxle_names(2) + naxle_names(3))], out)
+    build_project_fmus([*PROJECT_FMUS, *NAXLE_NAMES, *(f(n) for n in (2, 3) for f in (kinematic_name, plant_name))],
+                       out)
     for path in cfmu.fmus().values():
         shutil.copy(path, out / path.name)
     return out
