@@ -9,13 +9,14 @@ each built FMU's modelDescription.xml.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import re
 from typing import Any
 
 from .runtime.spec import ModelSpec, Variable
 
-__all__ = ["FMU_NAMES", "NATIVE_NAMES", "NAXLE_NAMES", "is_known", "is_native", "kinematic_name",
-           "naxle_names", "plant_name", "UNITS", "ModelSpec", "Variable", "native_mapping", "spec", "specs"]
+__all__ = ["FMU_NAMES", "NATIVE_NAMES", "NAXLE_NAMES", "is_generated", "is_known", "is_native", "kinematic_name",
+           "plant_name", "has_naxle_plant", "UNITS", "ModelSpec", "Variable", "native_mapping", "spec", "specs"]
 
 _ROOT_PACKAGE = __package__.split(".")[0]
 
@@ -56,19 +57,32 @@ def plant_name(n_axles: int) -> str:
     return f"CfmmrPlant_{n_axles}axles"
 
 
+def _in_range(pattern: "re.Pattern[str]", name: str) -> bool:
+    from ..components.kinematic.arc import MAX_AXLES
+
+    m = pattern.fullmatch(name)
+    return m is not None and 2 <= int(m.group(1)) <= MAX_AXLES
+
+
 def is_native(name: str) -> bool:
     """True for the FMU types with a C core (built native by default)."""
-    return name in NATIVE_NAMES or name in NAXLE_NAMES or _K_NAXLE.fullmatch(name) is not None
+    return name in NATIVE_NAMES or name in NAXLE_NAMES or _in_range(_K_NAXLE, name)
+
+
+def is_generated(name: str) -> bool:
+    """Whether `name` is a generated plant type: CfmmrPlant_<N>axles, N = 2 .. 8."""
+    plant = _PLANT_NAXLE.fullmatch(name)
+    return plant is not None and 2 <= int(plant.group(1)) <= 8
 
 
 def is_known(name: str) -> bool:
     """True for every FMU type spec() resolves by its name (not whether it builds here)."""
-    return name in _MODULES or is_native(name) or _PLANT_NAXLE.fullmatch(name) is not None
+    return name in _MODULES or is_native(name) or _in_range(_PLANT_NAXLE, name)
 
 
-def naxle_names(n_axles: int) -> tuple[str, ...]:
-    """The FMU types of an N-axle chain: K_N, D and S with a role, the N-axle plant."""
-    return (kinematic_name(n_axles), *NAXLE_NAMES, plant_name(n_axles))
+def has_naxle_plant() -> bool:
+    """True where this installation has the N-axle plant's description."""
+    return importlib.util.find_spec(f"{_ROOT_PACKAGE}.{PLANT_NAXLE_MODULE}") is not None
 
 # Every unit a variable may use, as SI base-unit exponents (FMI 2.0 BaseUnit:
 # kg, m, s, A, K, mol, cd, rad) and display units (name, factor).
