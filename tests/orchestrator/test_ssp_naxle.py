@@ -1,4 +1,4 @@
-"""The N-axle scenario through SSP: builtin:naxle/posture with axles = 3.
+"""The N-axle scenario through SSP: builtin:naxle/posture with axles = 3 (and on libcosim).
 
 The generated scenario ([[for]] blocks: D1..D3, S1..S3, the segments' gauges,
 the one-step-old EKF exchange) is exported as an SSP package, read back and run
