@@ -87,8 +87,9 @@ class CfmmrPlantAdapter:
         if core is None:
             from ...plant import CfmmrPlant
             n = axle_count(ports)
-            # two axles: the constructor's default, so the four-wheel rig builds the plant it always did
-            core = CfmmrPlant(**({"n_axles": n} if n != 2 and "n_axles" not in parameters else {}), **parameters)
+            if n != 2:      # two axles: the constructor's default, the four-wheel rig's plant as it always was
+                parameters.setdefault("n_axles", n)
+            core = CfmmrPlant(**parameters)
         self.core = core
         self.ports = dict(ports)
         self.axes = list(self.ports)
