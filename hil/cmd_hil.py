@@ -9,7 +9,8 @@ Examples:
 
 Gateway files: a path, or builtin:hil/<name> for the packaged examples
 (odrive_virtual, cia402_virtual; odrive_virtual_500hz and _1khz with feedback at
-the loop rate). Before every run (and with --check) the bus load of each bus is
+the loop rate; odrive_virtual_3axles, six axes for builtin:naxle/posture --set
+axles=3). Before every run (and with --check) the bus load of each bus is
 printed, and a run whose traffic does not fit the bus, or whose feedback is
 slower than the loop, is refused (exit 2). --emulate in real time runs the
 emulated rig in a process of its own; --lockstep keeps it in this one.
