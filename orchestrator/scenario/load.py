@@ -10,7 +10,8 @@ from .merge import Entry, Merged, merge_layer
 from .model import Scenario, resolved_dict
 from .overrides import apply_overrides
 from .project import Builder, build_project_fmus, default_fmu_dir
-from .resolve import resolve
+from .loops import expand_loops
+from .resolve import check_axles, evaluator, resolve
 
 
 def load_scenario(source: str | Path, *, overrides: Sequence[str] = (), stop_time: float | None = None,
@@ -44,7 +45,7 @@ def load_scenario(source: str | Path, *, overrides: Sequence[str] = (), stop_tim
         merge_layer(layer, merged, out)
     top_depth = len(chain)
     own = merged.top.get("stop_time")
-    apply_overrides(overrides, merged, top_depth, out)
+    apply_overrides(overrides, merged, top_depth, out, "values")
     if stop_time is not None:
         set_stop = [o for o in overrides if o.partition("=")[0].strip() == "stop_time"]
         if set_stop:
@@ -52,9 +53,17 @@ def load_scenario(source: str | Path, *, overrides: Sequence[str] = (), stop_tim
             out.error(f"--set {set_stop[-1]} and --stop-time {stop_time:g} both set the stop time",
                       Location("--stop-time", None), "stop_time", "give only one of them")
         merged.top["stop_time"] = Entry(stop_time, Location("--stop-time", None), top_depth)
+    # an axle count outside 2..8 leaves the instances named after it out: what is
+    # validated against them would only repeat that one error (resolve reports it)
+    scratch = Collector()
+    ev = evaluator(merged, scratch)
+    axles_refused = "axles" in merged.top and check_axles(merged, ev, scratch) is None
+    if merged.loops:
+        expand_loops(merged, ev, out)      # after --set: axles=4 re-generates
+    apply_overrides(overrides, merged, top_depth, out, "instances")
     scenario = resolve(merged, chain, fmu_dir, out, builder if validate else None, label,
                        model_descriptions, check_files=validate)
-    if out.has_errors and not validate:
+    if out.has_errors and (not validate or axles_refused):
         raise ScenarioError(sort_problems(out.problems))
     if validate:
         from ..validate import coerce_parameters, expand_outputs, validate as _validate
