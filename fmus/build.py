@@ -55,12 +55,13 @@ class Backend:
     fmi_version: int = 2
 
     def can_build(self, fmu_type: str) -> bool:
-        from .contract import NATIVE_NAMES, is_native
+        from .contract import FMI3_ONLY_NAMES, NATIVE_NAMES, is_native
 
-        # the N-axle controllers are native only (docs/fmus.md)
+        # the N-axle controllers are native only, K with arrays FMI 3.0 only (docs/fmus.md)
         python = self.name == "python" and self.fmi_version == 2
         return (python and (fmu_type in NATIVE_NAMES or not is_native(fmu_type))) or \
-            (self.name == "native" and is_native(fmu_type))
+            (self.name == "native" and is_native(fmu_type)
+             and (self.fmi_version == 3 or fmu_type not in FMI3_ONLY_NAMES))
 
     def file_name(self, fmu_type: str) -> str:
         return f"{self.reference(fmu_type)}.fmu"
@@ -114,7 +115,10 @@ def _with_fmi(backend: Backend, fmu_type: str, fmi: int | None) -> Backend:
 
 
 def default_backend(fmu_type: str) -> Backend:
-    """native where the type has a C core, else python (the plant)."""
+    """native where the type has a C core, else python (the plant); an FMI 3.0-only
+    type: its FMI 3.0 build."""
+    if NATIVE_FMI3.can_build(fmu_type) and not BACKENDS["native"].can_build(fmu_type):
+        return NATIVE_FMI3
     return BACKENDS["native"] if BACKENDS["native"].can_build(fmu_type) else BACKENDS["python"]
 
 
@@ -193,10 +197,13 @@ def axle_count_problem(n_axles: int) -> str:
 
 
 def naxle_refs(n_axles: int, fmi: int | None = None) -> list[str]:
-    """The controllers of an N-axle chain, as references: K for N axles, D and S with a role."""
-    from .contract import NAXLE_NAMES, kinematic_name
+    """The controllers of an N-axle chain, as references: K for N axles (FMI 3.0: the
+    one K with the structural parameter n_axles), D and S with a role."""
+    from .contract import FMI3_ONLY_NAMES, NAXLE_NAMES, kinematic_name
 
-    return [n + (FMI3_SUFFIX if fmi == 3 else "") for n in (kinematic_name(n_axles), *NAXLE_NAMES)]
+    if fmi == 3:
+        return [n + FMI3_SUFFIX for n in (*FMI3_ONLY_NAMES, *NAXLE_NAMES)]
+    return [kinematic_name(n_axles), *NAXLE_NAMES]
 
 
 def build_naxle_plant(n_axles: int, out_dir: Path | None, *, force: bool = False) -> dict[str, Path]:

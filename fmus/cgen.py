@@ -162,7 +162,9 @@ def model_variables_header(spec: ModelSpec, mapping: NativeMapping, guid: str = 
     # CF_FRAMEWORK_IMPL); the model's mapping file sees only the types and macros.
     lines += ["", "#ifdef CF_FRAMEWORK_IMPL", "static const cf_variable cf_variables[CF_N_VARIABLES] = {"]
     lines.append(",\n".join(f"{_entry(v, mapping)}  /* vr {i} */" for i, v in enumerate(spec.variables)))
-    lines += ["};", "", "/* core parameters that are not FMU variables, from the parameter set */",
+    lines += ["};"]
+    lines += _array_table(spec)
+    lines += ["", "/* core parameters that are not FMU variables, from the parameter set */",
               "static void cf_set_constants(ModelData *m)", "{"]
     for path, value in mapping.constants.items():
         lines.append(f"    m->params.{path} = {c_number(value)};")
@@ -170,6 +172,37 @@ def model_variables_header(spec: ModelSpec, mapping: NativeMapping, guid: str = 
         lines.append("    (void)m;")
     lines += ["}", "#endif /* CF_FRAMEWORK_IMPL */", "", "#endif", ""]
     return "\n".join(lines)
+
+
+def array_heads(spec: ModelSpec) -> dict[str, int]:
+    """FMI 3.0 arrays (spec.extra["arrays"]: name -> element count, declared as the
+    elements "<name>[1]" .. "<name>[count]"): {name: value reference of element 1}."""
+    heads = {}
+    for name, count in spec.extra.get("arrays", {}).items():
+        first = spec.value_reference(f"{name}[1]")
+        if [v.name for v in spec.variables[first:first + count]] != [f"{name}[{j}]" for j in range(1, count + 1)]:
+            raise ValueError(f"{spec.name}: the elements of array {name} must be consecutive variables")
+        heads[name] = first
+    return heads
+
+
+def _array_table(spec: ModelSpec) -> list[str]:
+    """For an FMU with arrays (FMI 3.0 only): CF_ARRAYS, the structural parameter's
+    value reference and, per value reference, what it is (fmus/native/fmi3/framework.c)."""
+    heads = array_heads(spec)
+    if not heads:
+        return []
+    kind = [0] * len(spec.variables)
+    for name, first in heads.items():
+        kind[first] = 1
+        for i in range(first + 1, first + spec.extra["arrays"][name]):
+            kind[i] = 2
+    return ["", "/* FMI 3.0 arrays of the structural parameter CF_DIMENSION_VR: per value reference,",
+            " * 0 a scalar, 1 an array (the value reference of its element 1), 2 a later element */",
+            "#define CF_ARRAYS 1",
+            f"#define CF_DIMENSION_VR {spec.value_reference(spec.extra['structural'])}",
+            "static const unsigned char cf_element_kind[CF_N_VARIABLES] = {",
+            "    " + ", ".join(map(str, kind)), "};"]
 
 
 def flatten_constants(prefix: str, values: dict[str, Any]) -> dict[str, float | int]:

@@ -15,7 +15,7 @@ from typing import Any
 
 from .runtime.spec import ModelSpec, Variable
 
-__all__ = ["FMU_NAMES", "NATIVE_NAMES", "NAXLE_NAMES", "is_known", "is_native", "kinematic_name",
+__all__ = ["FMU_NAMES", "FMI3_ONLY_NAMES", "NATIVE_NAMES", "NAXLE_NAMES", "is_known", "is_native", "kinematic_name",
            "plant_name", "has_naxle_plant", "UNITS", "ModelSpec", "Variable", "native_mapping", "spec", "specs"]
 
 _ROOT_PACKAGE = __package__.split(".")[0]
@@ -39,6 +39,10 @@ _NAXLE_MODULES: dict[str, str] = {
     "SensorFusion_Naxle": "fmus.models.sensor_fusion.naxle_description",
 }
 NAXLE_NAMES: tuple[str, ...] = tuple(_NAXLE_MODULES)
+#: K for every N under FMI 3.0: one FMU with the structural parameter n_axles and
+#: arrays (fmus/models/kinematic_controller/naxle_fmi3_description.py), FMI 3.0 only
+FMI3_ONLY_NAMES: tuple[str, ...] = ("KinematicController_Naxle",)
+_FMI3_ONLY_MODULES = {"KinematicController_Naxle": "fmus.models.kinematic_controller.naxle_fmi3_description"}
 # ... and K, generated per N (KinematicController_<N>axles, N = 2 .. 8); the
 # N-axle plant CfmmrPlant_<N>axles comes from spec_for(N) of PLANT_NAXLE_MODULE.
 _K_NAXLE = re.compile(r"KinematicController_(\d+)axles")
@@ -66,7 +70,7 @@ def _in_range(pattern: "re.Pattern[str]", name: str) -> bool:
 
 def is_native(name: str) -> bool:
     """True for the FMU types with a C core (built native by default)."""
-    return name in NATIVE_NAMES or name in NAXLE_NAMES or _in_range(_K_NAXLE, name)
+    return name in NATIVE_NAMES or name in NAXLE_NAMES or name in FMI3_ONLY_NAMES or _in_range(_K_NAXLE, name)
 
 
 def is_known(name: str) -> bool:
@@ -124,8 +128,8 @@ def spec(name: str) -> ModelSpec:
     """The ModelSpec of FMU type `name`: one of FMU_NAMES or NAXLE_NAMES,
     KinematicController_<N>axles or CfmmrPlant_<N>axles (N = 2 .. 8)."""
     k, plant = _K_NAXLE.fullmatch(name), _PLANT_NAXLE.fullmatch(name)
-    if name in _MODULES or name in _NAXLE_MODULES:
-        s = _module({**_MODULES, **_NAXLE_MODULES}[name]).SPEC
+    if name in _MODULES or name in _NAXLE_MODULES or name in _FMI3_ONLY_MODULES:
+        s = _module({**_MODULES, **_NAXLE_MODULES, **_FMI3_ONLY_MODULES}[name]).SPEC
     elif k:
         s = _module("fmus.models.kinematic_controller.naxle_description").spec_for(_axle_count(k, name))
     elif plant:
@@ -138,7 +142,7 @@ def spec(name: str) -> ModelSpec:
             raise ValueError(f"FMU type {name!r}: the N-axle plant is not in this installation "
                              f"({PLANT_NAXLE_MODULE.replace('.', '/')}.py with spec_for(n_axles))") from None
     else:
-        raise ValueError(f"unknown FMU type {name!r}; known: {', '.join(FMU_NAMES + NAXLE_NAMES)}, "
+        raise ValueError(f"unknown FMU type {name!r}; known: {', '.join(FMU_NAMES + NAXLE_NAMES + FMI3_ONLY_NAMES)}, "
                          f"KinematicController_<N>axles, CfmmrPlant_<N>axles (N = 2 .. 8)")
     unknown = sorted({v.unit for v in s.variables if v.unit} - set(UNITS))
     if unknown:
@@ -159,6 +163,8 @@ def native_mapping(name: str) -> "Any":
     k = _K_NAXLE.fullmatch(name)
     if k:
         return _module("fmus.models.kinematic_controller.naxle_native").mapping_for(_axle_count(k, name))
+    if name in FMI3_ONLY_NAMES:
+        return _module("fmus.models.kinematic_controller.naxle_native").fmi3_mapping()
     if name in _NAXLE_MODULES:
         return _module(_NAXLE_MODULES[name].replace("naxle_description", "naxle_native")).NATIVE
     return _module(_MODULES[name].rsplit(".", 1)[0] + ".native").NATIVE

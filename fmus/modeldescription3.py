@@ -8,13 +8,18 @@ unchanged. What FMI 3.0 adds: the instantiationToken (the FMI 2.0 guid's role),
 one independent variable `time` (FMI 3.0 requires exactly one; its value
 reference is len(spec.variables), after the model's own, so the model's value
 references are those of the FMI 2.0 build), and ModelStructure by value
-reference. Co-simulation only, no event mode, no clocks, scalars only.
+reference. Co-simulation only, no event mode, no clocks. Arrays only where the
+spec declares them (spec.extra["arrays"], fmus.cgen.array_heads): one array
+variable with a Dimension of the structural parameter spec.extra["structural"]
+(a UInt64 structuralParameter), whose value reference is its element 1's; every
+other FMU is scalars only and its modelDescription is what it was.
 `fmpy validate` reports no problem for it (tests/fmus/test_fmi3_export.py).
 """
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
+from .cgen import array_heads
 from .modeldescription import add_units_logs_experiment, number_text, start_text
 from .runtime.spec import ModelSpec
 
@@ -80,9 +85,17 @@ def model_description(spec: ModelSpec, token: str, generation_tool: str) -> byte
     if "s" in used:   # a unit must be defined in UnitDefinitions to be used
         time_attrs["unit"] = "s"
     ET.SubElement(mv, "Float64", time_attrs)
+    arrays = {first: name for name, first in array_heads(spec).items()}
+    hidden = {i for name, first in array_heads(spec).items()
+              for i in range(first + 1, first + spec.extra["arrays"][name])}
+    structural = spec.extra.get("structural", "")
     for vr, v in enumerate(spec.variables):
-        attrs = {"name": v.name, "valueReference": str(vr), "description": v.description,
+        if vr in hidden:   # an array's later elements: the array is one variable (its element 1's vr)
+            continue
+        attrs = {"name": arrays.get(vr, v.name), "valueReference": str(vr), "description": v.description,
                  "causality": v.causality, "variability": v.variability}
+        if v.name == structural:
+            attrs["causality"] = "structuralParameter"
         if v.causality == "output":
             attrs["initial"] = "calculated"
         if v.unit and v.type == "Real":
@@ -92,15 +105,18 @@ def model_description(spec: ModelSpec, token: str, generation_tool: str) -> byte
         if v.max is not None:
             attrs["max"] = number_text(v, v.max)
         if v.start is not None and v.causality != "output" and v.type != "String":
-            attrs["start"] = start_text(v)
-        el = ET.SubElement(mv, FMI3_TYPE[v.type], attrs)
+            # an array's start: one value per element of the start dimension
+            attrs["start"] = " ".join([start_text(v)] * (int(_start_of(spec, structural)) if vr in arrays else 1))
+        el = ET.SubElement(mv, "UInt64" if v.name == structural else FMI3_TYPE[v.type], attrs)
         if v.type == "String" and v.start is not None and v.causality != "output":
             ET.SubElement(el, "Start", {"value": start_text(v)})
+        if vr in arrays:
+            ET.SubElement(el, "Dimension", {"valueReference": str(spec.value_reference(structural))})
 
     vref = {v.name: i for i, v in enumerate(spec.variables)}
     params = [vref[v.name] for v in spec.by_causality("parameter")]
     ms = ET.SubElement(root, "ModelStructure")
-    outputs = spec.by_causality("output")
+    outputs = [v for v in spec.by_causality("output") if vref[v.name] not in hidden]
     for v in outputs:
         deps = sorted(vref[n] for n in v.depends_on)
         ET.SubElement(ms, "Output", {"valueReference": str(vref[v.name]),
@@ -111,6 +127,10 @@ def model_description(spec: ModelSpec, token: str, generation_tool: str) -> byte
                                              "dependencies": " ".join(map(str, deps))})
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def _start_of(spec: ModelSpec, name: str) -> object:
+    return next(v.start for v in spec.variables if v.name == name)
 
 
 def build_description(spec: ModelSpec, source_files: tuple[str, ...]) -> bytes:

@@ -1,5 +1,6 @@
 /* framework.c - the one generic FMI 3.0 co-simulation implementation of the
- * native cfmmr FMUs (KinematicController, DynamicController, SensorFusion),
+ * native cfmmr FMUs (KinematicController, DynamicController, SensorFusion and the
+ * N-axle ones, KinematicController_Naxle with arrays),
  * beside the FMI 2.0 one (../fmi2/framework.c).
  *
  * Per FMU it is compiled with the same model mapping (fmus/native/models/<model>.c),
@@ -15,13 +16,14 @@
  * What it guarantees (tests/fmus/test_fmi3_export.py):
  *   - co-simulation only: fmi3InstantiateModelExchange and
  *     fmi3InstantiateScheduledExecution return NULL with a message, and
- *     eventModeUsed is refused (hasEventMode is false); no clocks, no
- *     configuration mode, no event mode;
+ *     eventModeUsed is refused (hasEventMode is false); no clocks, no event
+ *     mode; configuration mode only for an FMU with a structural parameter;
  *   - the state machine instantiated -> initialization mode -> step mode ->
  *     terminated; a call out of sequence is fmi3Error naming the call and the
  *     phase, and changes nothing;
  *   - the FMI 2.0 framework's argument checks: value references out of range or
- *     of the wrong type, nValues != nValueReferences (all variables are scalars),
+ *     of the wrong type, nValues != the variables' elements (scalars but for the
+ *     arrays of an FMU with CF_ARRAYS, tests/fmus/test_naxle_fmi3_arrays.py),
  *     outputs set, fixed parameters set after initialization, parameters outside
  *     their declared min/max (at initialization, named), fmi3DoStep with a
  *     non-positive or non-finite step, at a time that is not the FMU's, ending
@@ -53,6 +55,7 @@ typedef struct {
     cf_instance cf;         /* first: the neutral framework's instance */
     fmi3LogMessageCallback logger;
     fmi3InstanceEnvironment env;
+    int configuring;        /* in configuration mode (an FMU with a structural parameter) */
 } Instance;
 
 /* FMI 3.0's message is plain text (no printf format, unlike FMI 2.0). */
@@ -82,19 +85,133 @@ static const cf_api API = {
 
 #define REFUSE(call, why) CF_FAIL3(cf, call ": " why)
 
+/* ------------------------------------------------------------- arrays
+ *
+ * An FMU with arrays (model_variables.h defines CF_ARRAYS: KinematicController_Naxle)
+ * has one structural parameter, CF_DIMENSION_VR (UInt64 in the modelDescription,
+ * an int in ModelData), set in configuration mode only, and Float64 arrays whose
+ * length it is. The variable table declares every array as its elements at
+ * consecutive value references; an array's value reference is its element 1's
+ * (cf_element_kind 1), and a get or set of it moves its first n elements. The
+ * later elements (kind 2) are no value reference of the FMU. */
+#ifdef CF_ARRAYS
+#define CONFIGURING(cf) (((const Instance *)(cf))->configuring)
+
+/* The arrays' length: the structural parameter, refused outside its declared range
+ * (an FMU state may carry any int there: the table must not be overrun). */
+static int array_length(const cf_instance *cf, const char *call, size_t *n)
+{
+    const cf_variable *v = &cf_variables[CF_DIMENSION_VR];
+    double x = read_number(&cf->p.data, v);
+    if (!(x >= v->min && x <= v->max)) {
+        cf_log(cf, CF_ERROR, "%s: %s = %.17g is outside its declared range [%g, %g]", call, v->name, x, v->min,
+               v->max);
+        return 0;
+    }
+    *n = (size_t)x;
+    return 1;
+}
+
+/* The element value references of vr[0 .. nvr) into a new array (*n of them, which
+ * must be nValues), or NULL with the reason logged. */
+static unsigned *elements(const cf_instance *cf, const char *call, const fmi3ValueReference vr[], size_t nvr,
+                          size_t nValues, size_t *n)
+{
+    size_t i, k, len, total = 0;
+    unsigned *out;
+    if (nvr > 0 && vr == NULL) {
+        cf_log(cf, CF_ERROR, "%s: valueReferences is NULL", call);
+        return NULL;
+    }
+    if (!array_length(cf, call, &len))
+        return NULL;
+    for (i = 0; i < nvr; i++) {
+        int kind = vr[i] < CF_N_VARIABLES ? cf_element_kind[vr[i]] : 0;
+        if (kind == 2) {
+            cf_log(cf, CF_ERROR, "%s: value reference %u is not a variable of %s", call, (unsigned)vr[i],
+                   MODEL_IDENTIFIER);
+            return NULL;
+        }
+        total += kind == 1 ? len : 1;
+    }
+    if (total != nValues) {
+        cf_log(cf, CF_ERROR, "%s: %lu values for %lu value references, whose variables have %lu elements "
+               "(arrays of %s = %lu)", call, (unsigned long)nValues, (unsigned long)nvr, (unsigned long)total,
+               cf_variables[CF_DIMENSION_VR].name, (unsigned long)len);
+        return NULL;
+    }
+    out = (unsigned *)malloc((total ? total : 1) * sizeof *out);
+    if (out == NULL) {
+        cf_log(cf, CF_ERROR, "%s: out of memory", call);
+        return NULL;
+    }
+    for (i = 0, total = 0; i < nvr; i++)
+        for (k = 0; k < ((vr[i] < CF_N_VARIABLES && cf_element_kind[vr[i]] == 1) ? len : 1); k++)
+            out[total++] = vr[i] + (unsigned)k;
+    *n = total;
+    return out;
+}
+
+/* In configuration mode only the structural parameter is set; it is UInt64, never Int32. */
+static int settable(const cf_instance *cf, const char *call, const fmi3ValueReference vr[], size_t nvr)
+{
+    size_t i;
+    if (CONFIGURING(cf)) {
+        cf_log(cf, CF_ERROR, "%s: in configuration mode only the structural parameter %s can be set", call,
+               cf_variables[CF_DIMENSION_VR].name);
+        return 0;
+    }
+    for (i = 0; vr != NULL && i < nvr; i++)
+        if (vr[i] == CF_DIMENSION_VR) {
+            cf_log(cf, CF_ERROR, "%s: %s is UInt64, not Int32", call, cf_variables[CF_DIMENSION_VR].name);
+            return 0;
+        }
+    return 1;
+}
+
+/* A get (set = 0) or a set of Float64 values: the elements of vr[] in order. */
+static fmi3Status float64_elements(cf_instance *cf, const char *call, int set, const fmi3ValueReference vr[],
+                                   size_t nvr, void *values, size_t nValues)
+{
+    size_t n;
+    cf_status st;
+    unsigned *e;
+    if (set && !settable(cf, call, vr, nvr))
+        return fmi3Error;
+    e = elements(cf, call, vr, nvr, nValues, &n);
+    if (e == NULL)
+        return fmi3Error;
+    st = set ? cf_set_real(cf, call, e, n, (const double *)values, n) : cf_get_real(cf, call, e, n, (double *)values, n);
+    free(e);
+    return (fmi3Status)st;
+}
+#endif
+
 /* ------------------------------------------------------------- the values */
 
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues)
 {
     CF(c);
+#ifdef CF_ARRAYS
+    return float64_elements(cf, "fmi3GetFloat64", 0, vr, nvr, values, nValues);
+#else
     return (fmi3Status)cf_get_real(cf, "fmi3GetFloat64", vr, nvr, values, nValues);
+#endif
 }
 
 fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 values[],
                         size_t nValues)
 {
     CF(c);
+#ifdef CF_ARRAYS
+    {
+        size_t i;
+        for (i = 0; vr != NULL && i < nvr; i++)
+            if (vr[i] == CF_DIMENSION_VR)
+                CF_FAIL3(cf, "fmi3GetInt32: %s is UInt64, not Int32", cf_variables[CF_DIMENSION_VR].name);
+    }
+#endif
     return (fmi3Status)cf_get_int(cf, "fmi3GetInt32", CF_INTEGER, vr, nvr, values, sizeof *values, nValues);
 }
 
@@ -116,13 +233,21 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
                           size_t nValues)
 {
     CF(c);
+#ifdef CF_ARRAYS
+    return float64_elements(cf, "fmi3SetFloat64", 1, vr, nvr, (void *)values, nValues);
+#else
     return (fmi3Status)cf_set_real(cf, "fmi3SetFloat64", vr, nvr, values, nValues);
+#endif
 }
 
 fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 values[],
                         size_t nValues)
 {
     CF(c);
+#ifdef CF_ARRAYS
+    if (!settable(cf, "fmi3SetInt32", vr, nvr))
+        return fmi3Error;
+#endif
     return (fmi3Status)cf_set_int(cf, "fmi3SetInt32", CF_INTEGER, vr, nvr, values, sizeof *values, nValues);
 }
 
@@ -130,6 +255,10 @@ fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t 
                           size_t nValues)
 {
     CF(c);
+#ifdef CF_ARRAYS
+    if (!settable(cf, "fmi3SetBoolean", vr, nvr))
+        return fmi3Error;
+#endif
     return (fmi3Status)cf_set_int(cf, "fmi3SetBoolean", CF_BOOLEAN, vr, nvr, values, sizeof *values, nValues);
 }
 
@@ -137,6 +266,10 @@ fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], size_t n
                          size_t nValues)
 {
     CF(c);
+#ifdef CF_ARRAYS
+    if (!settable(cf, "fmi3SetString", vr, nvr))
+        return fmi3Error;
+#endif
     return (fmi3Status)cf_set_string(cf, "fmi3SetString", vr, nvr, values, nValues);
 }
 
@@ -160,7 +293,9 @@ NO_SUCH_TYPE(fmi3GetInt16, fmi3Int16, "Int16")
 NO_SUCH_TYPE(fmi3GetUInt16, fmi3UInt16, "UInt16")
 NO_SUCH_TYPE(fmi3GetUInt32, fmi3UInt32, "UInt32")
 NO_SUCH_TYPE(fmi3GetInt64, fmi3Int64, "Int64")
+#ifndef CF_ARRAYS
 NO_SUCH_TYPE(fmi3GetUInt64, fmi3UInt64, "UInt64")
+#endif
 NO_SUCH_TYPE(fmi3SetFloat32, const fmi3Float32, "Float32")
 NO_SUCH_TYPE(fmi3SetInt8, const fmi3Int8, "Int8")
 NO_SUCH_TYPE(fmi3SetUInt8, const fmi3UInt8, "UInt8")
@@ -168,7 +303,72 @@ NO_SUCH_TYPE(fmi3SetInt16, const fmi3Int16, "Int16")
 NO_SUCH_TYPE(fmi3SetUInt16, const fmi3UInt16, "UInt16")
 NO_SUCH_TYPE(fmi3SetUInt32, const fmi3UInt32, "UInt32")
 NO_SUCH_TYPE(fmi3SetInt64, const fmi3Int64, "Int64")
+#ifndef CF_ARRAYS
 NO_SUCH_TYPE(fmi3SetUInt64, const fmi3UInt64, "UInt64")
+#else
+/* The structural parameter, the one UInt64 variable: an int in ModelData. */
+static int only_the_dimension(const cf_instance *cf, const char *call, const fmi3ValueReference vr[], size_t nvr,
+                              const void *values, size_t nValues)
+{
+    size_t i;
+    if (nvr > 0 && (vr == NULL || values == NULL)) {
+        cf_log(cf, CF_ERROR, "%s: valueReferences or values is NULL", call);
+        return 0;
+    }
+    if (nValues != nvr) {
+        cf_log(cf, CF_ERROR, "%s: %lu values for %lu value references (%s is a scalar)", call,
+               (unsigned long)nValues, (unsigned long)nvr, cf_variables[CF_DIMENSION_VR].name);
+        return 0;
+    }
+    for (i = 0; i < nvr; i++)
+        if (vr[i] != CF_DIMENSION_VR) {
+            cf_log(cf, CF_ERROR, "%s: value reference %u: the one UInt64 variable of %s is %s (%u)", call,
+                   (unsigned)vr[i], MODEL_IDENTIFIER, cf_variables[CF_DIMENSION_VR].name, (unsigned)CF_DIMENSION_VR);
+            return 0;
+        }
+    return 1;
+}
+
+fmi3Status fmi3GetUInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 values[],
+                         size_t nValues)
+{
+    size_t i;
+    CF(c);
+    if (!only_the_dimension(cf, "fmi3GetUInt64", vr, nvr, values, nValues))
+        return fmi3Error;
+    for (i = 0; i < nvr; i++) {
+        int x;
+        if (cf_get_int(cf, "fmi3GetUInt64", CF_INTEGER, &vr[i], 1, &x, sizeof x, 1) != CF_OK)
+            return fmi3Error;
+        values[i] = (fmi3UInt64)(x < 0 ? 0 : x);
+    }
+    return fmi3OK;
+}
+
+/* Only in configuration mode, and within the declared range (the arrays' length). */
+fmi3Status fmi3SetUInt64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3UInt64 values[],
+                         size_t nValues)
+{
+    size_t i;
+    const cf_variable *v = &cf_variables[CF_DIMENSION_VR];
+    CF(c);
+    if (!only_the_dimension(cf, "fmi3SetUInt64", vr, nvr, values, nValues))
+        return fmi3Error;
+    if (!CONFIGURING(cf))
+        CF_FAIL3(cf, "fmi3SetUInt64: %s is a structural parameter: set it in configuration mode "
+                 "(fmi3EnterConfigurationMode)", v->name);
+    for (i = 0; i < nvr; i++)
+        if ((double)values[i] < v->min || (double)values[i] > v->max)
+            CF_FAIL3(cf, "fmi3SetUInt64: %s = %llu is outside its declared range [%g, %g]", v->name,
+                     (unsigned long long)values[i], v->min, v->max);
+    for (i = 0; i < nvr; i++) {
+        int x = (int)values[i];
+        if (cf_set_int(cf, "fmi3SetUInt64", CF_INTEGER, &vr[i], 1, &x, sizeof x, 1) != CF_OK)
+            return fmi3Error;
+    }
+    return fmi3OK;
+}
+#endif
 
 fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[],
                          fmi3Binary values[], size_t nValues)
@@ -284,8 +484,21 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
     return NULL;
 }
 
+#ifndef CF_ARRAYS
 CF_DEFINE_COMMON_CALLS(fmi3Status, fmi3Instance, fmi3Boolean, fmi3String, fmi3FreeInstance, fmi3SetDebugLogging,
                        fmi3ExitInitializationMode, fmi3Terminate, fmi3Reset)
+#else
+CF_DEFINE_COMMON_CALLS(fmi3Status, fmi3Instance, fmi3Boolean, fmi3String, fmi3FreeInstance, fmi3SetDebugLogging,
+                       fmi3ExitInitializationMode, fmi3Terminate, cf_reset_instance)
+
+/* A reset also leaves configuration mode (back to instantiated). */
+fmi3Status fmi3Reset(fmi3Instance c)
+{
+    if (c != NULL)
+        ((Instance *)c)->configuring = 0;
+    return cf_reset_instance(c);
+}
+#endif
 
 /* FMI 3.0 has no setupExperiment: the experiment comes with initialization mode. */
 fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
@@ -294,6 +507,10 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
     CF(c);
     (void)toleranceDefined;
     (void)tolerance;
+#ifdef CF_ARRAYS
+    if (CONFIGURING(cf))
+        REFUSE("fmi3EnterInitializationMode", "the FMU is in configuration mode: call fmi3ExitConfigurationMode first");
+#endif
     if (cf_setup_experiment(cf, "fmi3EnterInitializationMode", startTime, stopTimeDefined, stopTime) != CF_OK)
         return fmi3Error;
     return (fmi3Status)cf_enter_initialization(cf, "fmi3EnterInitializationMode");
@@ -336,6 +553,28 @@ fmi3Status fmi3EnterStepMode(fmi3Instance c)
     REFUSE("fmi3EnterStepMode", "hasEventMode is false: fmi3ExitInitializationMode enters step mode");
 }
 
+#ifdef CF_ARRAYS
+/* Configuration mode (FMI 3.0 5.2.2): from the instantiated phase, where the
+ * structural parameter can be set; nothing else can be set while in it. */
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance c)
+{
+    CF(c);
+    if (cf->p.phase != CF_INSTANTIATED || CONFIGURING(cf))
+        CF_FAIL3(cf, "fmi3EnterConfigurationMode called in the %s phase%s", phase_name(cf->p.phase),
+                 CONFIGURING(cf) ? " (already in configuration mode)" : "");
+    ((Instance *)c)->configuring = 1;
+    return fmi3OK;
+}
+
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance c)
+{
+    CF(c);
+    if (!CONFIGURING(cf))
+        REFUSE("fmi3ExitConfigurationMode", "the FMU is not in configuration mode");
+    ((Instance *)c)->configuring = 0;
+    return fmi3OK;
+}
+#else
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance c)
 {
     CF(c);
@@ -347,6 +586,7 @@ fmi3Status fmi3ExitConfigurationMode(fmi3Instance c)
     CF(c);
     REFUSE("fmi3ExitConfigurationMode", "the FMU has no structural parameters");
 }
+#endif
 
 fmi3Status fmi3GetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[])
 {
