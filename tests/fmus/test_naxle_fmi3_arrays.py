@@ -176,3 +176,79 @@ def test_the_structural_parameter_and_the_arrays_refuse_what_the_standard_refuse
     a.slave.freeFMUState(state)
     a.free()
     b.free()
+
+
+# Hostile calls on the array layer, run in a Python whose FMU binary is the one
+# rebuilt from the FMU's sources with ASan + UBSan (sanitized_build.SANITIZE).
+HOSTILE = r'''
+import sys
+from fmpy import read_model_description
+from fmpy.fmi3 import FMU3Slave
+from fmpy.fmi1 import FMICallException
+d = sys.argv[1]
+md = read_model_description(d)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+outs = [vr["axle." + q] for q in ("x_r", "y_r", "phi_r", "v_r", "omega_r", "v_r_dot", "omega_r_dot")]
+def st(f, *a):
+    try:
+        f(*a)
+        return 0
+    except FMICallException as e:
+        return e.status
+refused = 0
+for n in range(2, 9):
+    s = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="KinematicController_Naxle", instanceName="a")
+    s.instantiate()
+    s.enterConfigurationMode(); s.setUInt64([vr["n_axles"]], [n]); s.exitConfigurationMode()
+    for k in range(20):
+        refused += st(s.setFloat64, [vr["axle.v_s"]], [0.1] * k) != 0
+        refused += st(s.getFloat64, [vr["axle.x_r"], vr["axle.phi_s"]], k) != 0
+        refused += st(s.getFloat64, [vr["axle.v_s"] + (k % 8)]) != 0
+        refused += st(s.getFloat64, [10_000 + k]) != 0
+        refused += st(s.setUInt64, [vr["n_axles"]], [k]) != 0
+        refused += st(s.getUInt64, [k]) != 0
+        refused += st(s.setInt32, [vr["n_axles"]], [k]) != 0
+    s.enterInitializationMode(startTime=0.0); s.exitInitializationMode()
+    for k in range(50):
+        s.setFloat64([vr["axle.v_s"], vr["axle.omega_s"], vr["axle.phi_s"], vr["x_d"]], [0.1 * k] * (3 * n) + [0.5])
+        s.doStep(k * 0.01, 0.01)
+        assert len(s.getFloat64(outs, nValues=7 * n)) == 7 * n
+    state = s.getFMUState()
+    blob = bytes(s.serializeFMUState(state))
+    for i in range(0, len(blob), 97):
+        b2 = bytearray(blob); b2[i] ^= 0xFF
+        refused += st(lambda: s.setFMUState(s.deserializeFMUState(bytes(b2)))) != 0
+    s.setFMUState(state); s.freeFMUState(state)
+    s.reset(); refused += st(s.getFloat64, [vr["axle.x_r"]], 3) != 0
+    s.enterConfigurationMode(); s.reset(); refused += st(s.exitConfigurationMode) != 0
+    s.terminate(); s.freeInstance()
+print("done", refused)
+'''
+
+
+def test_array_layer_under_asan_and_ubsan_finds_no_report(fmus, unzipped, tmp_path) -> None:
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from external import missing
+    from sanitized_build import SANITIZER_ENV, build_library, sanitizer_problem
+
+    problem = sanitizer_problem(tmp_path)
+    if problem:
+        missing(problem)
+    unzip = Path(shutil.copytree(unzipped[f"{NAME}.fmi3"], tmp_path / "fmu"))
+    lib = unzip / "binaries" / "x86_64-linux" / f"{NAME}.so"
+    build_library(unzip, lib)
+    runtimes = [subprocess.run(["cc", f"-print-file-name={r}"], capture_output=True, text=True).stdout.strip()
+                for r in ("libasan.so", "libubsan.so")]
+    # leak detection off: the Python host's own allocations would be reported
+    env = {**SANITIZER_ENV, "ASAN_OPTIONS": SANITIZER_ENV["ASAN_OPTIONS"].replace("detect_leaks=1", "detect_leaks=0"),
+           "LD_PRELOAD": ":".join(runtimes), "PATH": "/usr/bin:/bin"}
+    res = subprocess.run([sys.executable, "-c", HOSTILE, str(unzip)], capture_output=True, text=True, timeout=600,
+                         env=env)
+    reports = [line for line in res.stderr.splitlines() if "Sanitizer" in line or "runtime error" in line]
+    assert res.returncode == 0 and not reports, (res.returncode, res.stderr[-4000:])
+    refused = int(res.stdout.split()[-1])
+    assert refused > 7 * 100   # the hostile calls were made and refused, not skipped
