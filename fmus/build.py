@@ -30,6 +30,10 @@ An FMU reference is a type name (its default backend), "<NAME>.python" or
 "<NAME>.fmi3"; a scenario selects the Python-backed controllers with
 fmu = "KinematicController.python", the FMI 3.0 native ones with
 fmu = "KinematicController.fmi3" (docs/using-fmus.md). See docs/using-fmus.md for what each needs at run time.
+
+N axles (docs/fmus.md): `cfmmr build --axles N` (N = 2 .. 8) builds KinematicController_<N>axles,
+DynamicController_Naxle, SensorFusion_Naxle and the plant (build_naxle_plant); with --fmi 3
+KinematicController_Naxle.fmi3 (n_axles and arrays) and the D and S .fmi3 instead.
 """
 from __future__ import annotations
 
