@@ -68,7 +68,7 @@ def run_hil(scenario: Any, cfg: GatewayConfig, *, out_dir: Path, emulate: bool =
     from ..orchestrator.master import Master
     from ..orchestrator.recorder import Recorder
     from ..orchestrator.runfolder import build_run_info, finish_folder
-    from ..orchestrator.engine_common import recorded_columns
+    from ..orchestrator.engine_common import integer_columns, recorded_columns
     from ..orchestrator.slave import SlaveError
 
     from .gateway import Gateway
@@ -141,10 +141,9 @@ def run_hil(scenario: Any, cfg: GatewayConfig, *, out_dir: Path, emulate: bool =
         if dropped:
             notes.append(f"not available through the gateway (not recorded): {', '.join(dropped)}")
         master.set_recording(cols)
-        integer_columns = [c for c in cols if master.slaves[c.partition(".")[0]].variables[c.partition(".")[2]].type
-                           in ("Integer", "Boolean", "Enumeration")]
+        ints = integer_columns(master.slaves, cols)
         rec = Recorder(cols, master.bus, [master.index[c] for c in cols], master.n_ticks, master.time_of,
-                       integer_columns=integer_columns)
+                       integer_columns=ints)
         metrics = LoopMetrics()
         rt = cfg.realtime
         clock = gateway.clock
@@ -278,7 +277,7 @@ def run_hil(scenario: Any, cfg: GatewayConfig, *, out_dir: Path, emulate: bool =
                "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
                            "python": platform.python_version(), "loadavg": os.getloadavg()}})
     columns = rec.columns_dict() if rec.rows else {"time": []}
-    summary = finish_folder(scenario, out_dir, columns, integer_columns, info, quiet)
+    summary = finish_folder(scenario, out_dir, columns, ints, info, quiet)
     final = {c: float(columns[c][-1]) for c in columns if len(columns[c])} if rec.rows else {}
     final.update({f"truth.{k}": float(v) for k, v in final_truth.items() if isinstance(v, (int, float))})
     return HilResult(status, out_dir, message, [str(f) for f in gateway.faults], metrics.to_dict(), final, wall,

@@ -1,14 +1,16 @@
 """What both engines share (ours in orchestrator.runner, libcosim in
 orchestrator.engines.libcosim): the run's result (`RunResult`), the default
-results folder, the columns a run records, and the progress line.
+results folder, the columns a run records (and which of them are integers), and the
+progress line. The HIL run (hil/run.py) records through the same helpers.
 """
 from __future__ import annotations
 
 import datetime as _dt
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
+from .fmi3.types import INTEGER_TYPES
 from .progress import Progress
 from .runfolder import _metrics_module, metrics_kind
 
@@ -69,6 +71,17 @@ def recorded_columns(scenario: "Scenario", available: Callable[[str], bool]) -> 
                 else:
                     notes.append(f"metrics signal {name} does not exist in this system")
     return cols, notes
+
+
+def integer_columns(slaves: Mapping[str, Any], columns: Sequence[str]) -> list[str]:
+    """The recorded "inst.var" columns whose variables hold integers: FMI 2.0 Integer,
+    the FMI 3.0 widths Int8 .. UInt64, Boolean and Enumeration (written as integers)."""
+    out = []
+    for c in columns:
+        inst, _, var = c.partition(".")
+        if slaves[inst].variables[var].type in INTEGER_TYPES:
+            out.append(c)
+    return out
 
 
 class RunProgress:

@@ -45,6 +45,8 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
+from .fmi3.types import INTEGER_TYPES
+
 _memmove = ctypes.memmove
 #: rows staged before their columns are picked out together (`Recorder`)
 BATCH = 64
@@ -57,9 +59,6 @@ FORMAT_VERSION = 1
 #: default buffer of one chunk [bytes]: about this many bytes of rows before a write
 CHUNK_BYTES = 1 << 20
 
-#: written as integers in the CSV export (FMI 2.0 and the FMI 3.0 integer widths)
-_INTEGER_TYPES = ("Integer", "Boolean", "Enumeration",
-                  *(f"{s}Int{b}" for b in (8, 16, 32, 64) for s in ("", "U")))
 #: FMI types recorded as text (the bus carries them as tokens: orchestrator/fmi3/opaque.py)
 TEXT_TYPES = ("String", "Binary")
 
@@ -476,7 +475,7 @@ def export_csv(run: Path | str, out: Path | str | None = None) -> Path:
     if src.suffix == ".csv":
         raise ValueError(f"{src} is already a CSV")
     meta = read_metadata(src)["columns"]
-    ints = {n for n, m in meta.items() if m["type"] in _INTEGER_TYPES}
+    ints = {n for n, m in meta.items() if m["type"] in INTEGER_TYPES}
     out = Path(out) if out is not None else src.with_name(TIMESERIES_CSV)
     tmp = out.with_name(out.name + ".part")
     with open(tmp, "w", newline="") as f:

@@ -27,9 +27,8 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Mapping
 
-from .engine_common import RunProgress, RunResult, default_out_dir, recorded_columns
+from .engine_common import RunProgress, RunResult, default_out_dir, integer_columns, recorded_columns
 from .fmi3.opaque import text_decoder
-from .fmi3.types import INTEGER_TYPES
 from .interrupt import StopOnSignal
 from .recorder import TIMESERIES, ParquetSink, Recorder, column_types, column_units, write_json
 # finish_folder stays importable from here for older callers (hil.run used to import it from us)
@@ -81,9 +80,7 @@ def run(scenario: "Scenario", *, out_dir: Path | None = None, slaves: Mapping[st
     # master.scenario has array connections/outputs expanded into elements (model_view.expand_arrays)
     cols, notes = recorded_columns(master.scenario, master.has_variable)
     master.set_recording(cols)
-    integer_columns = [c for c in cols
-                       if master.slaves[c.partition(".")[0]].variables[c.partition(".")[2]].type
-                       in INTEGER_TYPES]   # FMI 2.0 Integer, FMI 3.0 Int8..UInt64, Boolean, Enumeration
+    ints = integer_columns(master.slaves, cols)
     out_dir = Path(out_dir) if out_dir is not None else default_out_dir(scenario.name)
     out_dir.mkdir(parents=True, exist_ok=True)
     # streamed to timeseries.parquet in chunks: the memory does not grow with the stop time
@@ -93,7 +90,7 @@ def run(scenario: "Scenario", *, out_dir: Path | None = None, slaves: Mapping[st
                                  "fmus": fmu_checksums(scenario, replaced=list(slaves or ()))},
                        decode=text_decoder(master.slaves))  # String/Binary tokens -> text
     rec = Recorder(cols, master.bus, [master.index[c] for c in cols], master.n_ticks, master.time_of,
-                   every=record_every, integer_columns=integer_columns, sink=sink)
+                   every=record_every, integer_columns=ints, sink=sink)
     started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
     status, message = "ok", None
     progress = RunProgress(master.n_ticks, master.time_of, master.stop_time, quiet)
@@ -166,6 +163,6 @@ def run(scenario: "Scenario", *, out_dir: Path | None = None, slaves: Mapping[st
             message = f"instance {tb['instance']} {tb['message']}"
         info = info_now(status, message, end_time, interrupted_by, wall, stepping,
                         notes + [f"terminate: {e}" for e in getattr(master, "termination_errors", [])])
-        summary = finish_folder(scenario, out_dir, rec, integer_columns, info, quiet)
+        summary = finish_folder(scenario, out_dir, rec, ints, info, quiet)
     return RunResult(status=status, out_dir=out_dir, message=message, summary=summary, wall_time=wall,
                      interrupted_by=interrupted_by, terminated_by=info["terminated_by"])

@@ -21,6 +21,7 @@ import tracemalloc
 import can
 import pytest
 
+from cfmmr.hil.profiles.cia402 import Cia402Config
 from cfmmr.hil.transport import open_bus
 
 
@@ -81,7 +82,8 @@ def test_odrive_feedback_lines_decode_to_the_hand_checked_state(loop_gateway):
 def test_cia402_frames_are_the_hand_checked_slcan_lines(loop_gateway):
     gw, bus = loop_gateway("cia402")
     a = gw.cfg.axes[0]
-    assert (a.node_id, a.cia402.rated_torque_mnm, a.cia402.counts_per_rev) == (0x21, 1000, 65536)
+    settings = a.settings_as(Cia402Config)
+    assert (a.node_id, settings.rated_torque_mnm, settings.counts_per_rev) == (0x21, 1000, 65536)
     gw.profiles[0].write(0.25, 0.0)           # RPDO1 0x221: controlword 0x000F, 0.25 N.m = 250 per mille
     for m in gw.bus_masters:
         m.tail(0.0)                           # SYNC 0x080 (DLC 0), master heartbeat 0x77F: 05 (operational)
