@@ -102,7 +102,7 @@ def test_six_axis_example_bits_per_cycle_hand_count(tmp_path, capsys):
 def transport_model(spec):
     """The three-axle plant FMU seen through the ODrive transport (tests/hil/test_e2e.py's
     model, with seg<k>.strain<i> for strain)."""
-    from cfmmr.orchestrator.slave import FmuSlave
+    from cfmmr.orchestrator.fmi2_slave import FmuSlave
 
     class TransportModel(FmuSlave):
         def bind(self, inputs, in_buf, outputs, out_buf):
