@@ -445,7 +445,7 @@ def _csv_rows(f, names: Sequence[str], columns: Mapping[str, np.ndarray], ints: 
         vals = np.asarray(columns[n]).tolist()
         if n in ints:
             cols.append([str(int(v)) if math.isfinite(v) else _fmt_float(v) for v in vals])
-        elif vals and isinstance(vals[0], str):   # FMI 3.0 hook: String/Binary text, quoted
+        elif vals and isinstance(vals[0], str):   # String/Binary values: quoted text
             cols.append(['"' + v.replace('"', '""') + '"' for v in vals])
         else:
             cols.append([_fmt_float(float(v)) for v in vals])
@@ -497,7 +497,7 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
         except StopIteration:
             raise ValueError(f"{path}: empty file (no header)") from None
         rows = [r for r in reader if r]
-    # --- FMI 3.0 hook: quoted fields are text, unquoted ones numbers ---
+    # a file with String/Binary columns: quoted fields are text, unquoted ones numbers
     with open(path, newline="") as f:
         f.readline()
         try:
@@ -512,7 +512,6 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
             out[name] = np.array(col, dtype=object) if text else np.array(col, dtype=float)
         if not isinstance(out[header[0]][0], str):
             return out
-    # --- end FMI 3.0 hook ---
     if not header or header[0].strip() != "time":
         raise ValueError(f"{path}: the first column must be 'time', got {header[:1]}")
     data = np.array([[float(x) for x in r] for r in rows]) if rows else np.empty((0, len(header)))
