@@ -20,6 +20,17 @@ import pytest
 from cfmmr.orchestrator.recorder import read_timeseries
 
 
+def assert_libcosim_series_equal(ours: dict, lc: dict) -> None:
+    """Every recorded signal of a libcosim run equals ours bit for bit; the one exception
+    is the Boolean plant.collision at t0, which libcosim cannot observe (nan there)."""
+    for name in ours:
+        if name == "plant.collision":
+            np.testing.assert_array_equal(ours[name][1:], lc[name][1:])
+            assert math.isnan(lc[name][0])
+            continue
+        np.testing.assert_array_equal(ours[name], lc[name], err_msg=name)
+
+
 @pytest.fixture(scope="module")
 def test1_ssp(tmp_path_factory):
     from cfmmr.orchestrator.scenario import load_scenario
@@ -41,12 +52,7 @@ def test_test1_ours_jacobi_equals_libcosim_bit_for_bit(test1_ssp, tmp_path):
     assert ours.status == lc.status == "ok"
     a, b = read_timeseries(ours.out_dir), read_timeseries(lc.out_dir)
     assert list(a) == list(b) and len(a["time"]) == 801
-    for name in a:
-        if name == "plant.collision":  # Boolean: not observable at t0 on libcosim
-            np.testing.assert_array_equal(a[name][1:], b[name][1:])
-            assert math.isnan(b[name][0])
-            continue
-        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert_libcosim_series_equal(a, b)
     # the unobservable t0 collision flag is unknown, not a collision: one verdict on both engines
     assert ours.summary["collision"] is False and lc.summary["collision"] is False
     assert lc.summary == ours.summary

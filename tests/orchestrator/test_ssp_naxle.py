@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from cfmmr.orchestrator.recorder import read_timeseries
+from test_ssp_cfmmr import assert_libcosim_series_equal
 
 N = 3
 STOP = 1.0  # s: 100 control steps, long enough for the frame wrench and the EKF exchange to act
@@ -79,8 +80,6 @@ def test_cli_export_then_run(posture3, tmp_path):
 def test_libcosim_runs_the_package_as_our_jacobi_bit_for_bit(posture3, tmp_path):
     """libcosim's fixed-step algorithm is Jacobi (tests/orchestrator/test_ssp.py): the
     generated N-axle package on libcosim equals our master in Jacobi mode."""
-    import math
-
     from cfmmr.orchestrator.runner import run
     from cfmmr.orchestrator.ssp import read_ssp
 
@@ -91,10 +90,5 @@ def test_libcosim_runs_the_package_as_our_jacobi_bit_for_bit(posture3, tmp_path)
     assert ours.status == lc.status == "ok"
     a, b = read_timeseries(ours.out_dir), read_timeseries(lc.out_dir)
     assert list(a) == list(b) and len(a["time"]) == 51
-    for name in a:
-        if name == "plant.collision":  # Boolean: not observable at t0 on libcosim
-            np.testing.assert_array_equal(a[name][1:], b[name][1:])
-            assert math.isnan(b[name][0])
-            continue
-        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert_libcosim_series_equal(a, b)
     assert lc.summary == ours.summary
