@@ -13,6 +13,7 @@ Layout of <name>.fmu:
     resources/cfmmr_build.json                fingerprint of what the FMU was built from
     resources/pythonfmu/                      pythonfmu's Python side
     resources/cfmmr_<fp>/{fmus/runtime, components, plant ...}   the project code it runs
+    resources/**/__pycache__/*.pyc            its bytecode for the build's interpreter
 
 The project code goes in under a package name derived from the fingerprint
 (`cfmmr_<first 16 hex digits>`), not as `cfmmr`: the package's own modules import
@@ -23,6 +24,13 @@ installed cfmmr, never share modules in one Python process
 The fingerprint hashes the spec, every shipped file, the shim source, pythonfmu's
 binary and the interpreter; the GUID is derived from it, and the zip is written
 with fixed timestamps, so the same inputs give the same FMU byte for byte.
+
+The bytecode (`_bytecode`) is checked-hash .pyc (PEP 552): the interpreter uses it
+only while the source beside it hashes the same, so an edited resource is still
+compiled from its source; it spares every process that instantiates the FMU
+compiling the shipped sources (a few tenths of a second per campaign worker and
+per `cfmmr run`). It is compiled in a fresh interpreter with a fixed hash seed and
+a fixed file order, so that it is the same bytes in every build.
 """
 from __future__ import annotations
 
@@ -32,6 +40,9 @@ import importlib.metadata
 import importlib.util
 import json
 import os
+import subprocess
+import sys
+import tempfile
 import uuid
 import zipfile
 from pathlib import Path
@@ -135,6 +146,38 @@ def recorded_fingerprint(fmu: Path) -> str | None:
         return None
 
 
+# Compiles the sources named on stdin (one path per line, relative to the working
+# folder) to checked-hash .pyc beside them, each showing its arcname as its file name.
+_COMPILE = """
+import importlib.util, py_compile, sys
+for rel in sys.stdin.read().split():
+    py_compile.compile(rel, cfile=importlib.util.cache_from_source(rel), dfile=rel, doraise=True,
+                       invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+"""
+
+
+def _bytecode(sources: list[tuple[str, bytes]]) -> list[tuple[str, bytes]]:
+    """(arcname, .pyc bytes) of each (arcname, source) ending in .py, compiled by
+    this interpreter in a fresh process (PYTHONHASHSEED=0: set and frozenset
+    constants are marshalled in hash order)."""
+    py = sorted((arc, data) for arc, data in sources if arc.endswith(".py"))
+    with tempfile.TemporaryDirectory(prefix="cfmmr-pyc-") as tmp:
+        for arc, data in py:
+            path = Path(tmp, arc)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+        env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")} | {"PYTHONHASHSEED": "0"}
+        res = subprocess.run([sys.executable, "-c", _COMPILE], input="\n".join(a for a, _ in py),
+                             capture_output=True, text=True, cwd=tmp, env=env)
+        if res.returncode != 0:
+            raise BuildError(f"compiling the FMU's Python sources failed:\n{res.stderr.strip()}")
+        out = []
+        for arc, _ in py:
+            cache = importlib.util.cache_from_source(arc)
+            out.append((Path(cache).as_posix(), Path(tmp, cache).read_bytes()))
+        return out
+
+
 def write_entry(z: zipfile.ZipFile, arcname: str, data: bytes, executable: bool = False,
                 compresslevel: int | None = None) -> None:
     """One FMU archive entry with a fixed timestamp and mode (reproducible builds)."""
@@ -183,8 +226,12 @@ def build(spec: ModelSpec, out_dir: Path, *, force: bool = False, target: Path |
                     {"fingerprint": fp, "format": FORMAT, "generation_tool": tool, "python": pycfg,
                      "package": package, "files": [_vendored(arc, package) for arc, _ in files]},
                     indent=1).encode())
+                sources = [(f"resources/{slave_module}.py", _slave_source(spec, package).encode())]
                 for arc, src in files:
-                    write_entry(z, f"resources/{_vendored(arc, package)}", src.read_bytes())
+                    sources.append((f"resources/{_vendored(arc, package)}", src.read_bytes()))
+                    write_entry(z, *sources[-1])
+                for arc, data in _bytecode(sources):
+                    write_entry(z, arc, data)
             os.replace(tmp, target)
         finally:
             tmp.unlink(missing_ok=True)

@@ -11,6 +11,7 @@ per FMU with both platforms and sources, docs/using-fmus.md).
 """
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import subprocess
@@ -24,6 +25,13 @@ from .native import BuildError, fmi_headers
 _COMMON = ("-std=c99", "-Os", "-ffp-contract=off", "-Wall", "-Wextra", "-Wno-unused-parameter",
            "-fno-asynchronous-unwind-tables", "-ffunction-sections", "-fdata-sections",
            "-Wl,--gc-sections", "-s", "-shared")
+
+
+@functools.lru_cache(maxsize=None)
+def _compiler_version(compiler: str) -> str:
+    # once per compiler and process: every native FMU's up-to-date check asks
+    res = subprocess.run([compiler, "--version"], capture_output=True, text=True)
+    return res.stdout.splitlines()[0] if res.returncode == 0 and res.stdout else compiler
 
 
 @dataclass(frozen=True)
@@ -46,8 +54,7 @@ class Platform:
 
     def version(self) -> str:
         """The compiler's identification (part of a build's fingerprint)."""
-        res = subprocess.run([self.compiler, "--version"], capture_output=True, text=True)
-        return res.stdout.splitlines()[0] if res.returncode == 0 and res.stdout else self.compiler
+        return _compiler_version(self.compiler)
 
     def command(self, sources: list[Path], include: list[Path], out: Path) -> list[str]:
         return [self.compiler, *_COMMON, *self.flags, *[f"-I{d}" for d in include],

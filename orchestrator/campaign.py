@@ -33,6 +33,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import dataclasses
 import json
+import math
 import multiprocessing
 import os
 import shutil
@@ -43,7 +44,7 @@ from typing import Any, Callable, Mapping, Sequence
 # one trial (its definition, recording and run in a worker) is orchestrator.trial; its
 # names stay importable from here, where campaigns are made
 from .trial import (RECORD_ALL, RECORD_SUMMARY, SEED_VARIABLES, STAGING, Recording, Trial,  # noqa: F401
-                    TrialResult, model_description, run_trial, seed_overrides, seed_values)
+                    TrialResult, model_description, run_trial, seed_overrides, seed_values, warm_worker)
 
 #: the campaign's trials as asked for; a folder is resumed only by the same plan
 PLAN = "plan.json"
@@ -90,7 +91,8 @@ def run_campaign(trials: Sequence[Trial], out_root: Path, *, workers: int | None
                  dask_address: str | None = None, fmu_dir: Path | None = None,
                  quiet: bool = False, on_result: Callable[[dict], None] | None = None,
                  recording: Recording = Recording(), dask_results: str = "client",
-                 on_started: Callable[[dict], None] | None = None, replace: bool = False) -> list[dict]:
+                 on_started: Callable[[dict], None] | None = None, replace: bool = False,
+                 pool: cf.ProcessPoolExecutor | None = None) -> list[dict]:
     """Run every trial not already finished in out_root; return all results in trial order.
 
     out_root is resumed only when its plan.json holds the same trials and recording
@@ -103,27 +105,33 @@ def run_campaign(trials: Sequence[Trial], out_root: Path, *, workers: int | None
     "client" (workers return each trial's files to this process, no shared
     filesystem needed) or "shared" (workers write into out_root, which they must
     see at the same path). on_started gets {"key", "worker", "pid"} when a trial
-    starts on a Dask worker. Raises `Interrupted` (after stopping the workers)
-    when the campaign is interrupted; everything finished is kept.
+    starts on a Dask worker. pool: a process pool from `start_pool` to run on
+    (shut down here, used or not). Raises `Interrupted` (after stopping the
+    workers) when the campaign is interrupted; everything finished is kept.
     """
     from .campaign_table import TrialTable
 
     out_root = Path(out_root)
     keys = [t.key for t in trials]
-    if len(set(keys)) != len(keys):
-        raise ValueError("campaign: trial keys must be unique")
-    claim_campaign_folder(out_root, trials, recording, replace)
-    shutil.rmtree(out_root / STAGING, ignore_errors=True)   # attempts cut short earlier
-    results: dict[str, dict] = {}
-    todo: list[Trial] = []
-    for t in trials:
-        done = _load_finished(out_root / t.key)
-        if done is not None:
-            results[t.key] = done
-        else:
-            todo.append(t)
-    table = TrialTable(out_root, **table_layout(trials, fmu_dir))
-    table.rewrite(results[k] for k in keys if k in results)
+    try:
+        if len(set(keys)) != len(keys):
+            raise ValueError("campaign: trial keys must be unique")
+        claim_campaign_folder(out_root, trials, recording, replace)
+        shutil.rmtree(out_root / STAGING, ignore_errors=True)   # attempts cut short earlier
+        results: dict[str, dict] = {}
+        todo: list[Trial] = []
+        for t in trials:
+            done = _load_finished(out_root / t.key)
+            if done is not None:
+                results[t.key] = done
+            else:
+                todo.append(t)
+        table = TrialTable(out_root, **table_layout(trials, fmu_dir))
+        table.rewrite(results[k] for k in keys if k in results)
+    except BaseException:
+        if pool is not None:     # refused before any trial (e.g. another campaign's folder)
+            pool.shutdown(cancel_futures=True)
+        raise
     progress = CampaignProgress(len(todo), quiet)
 
     def record(res: dict) -> None:
@@ -141,6 +149,9 @@ def run_campaign(trials: Sequence[Trial], out_root: Path, *, workers: int | None
             on_result(res)
 
     try:
+        if pool is not None and (not todo or dask_address):
+            pool.shutdown(cancel_futures=True)
+            pool = None
         if todo:
             fmu = str(fmu_dir) if fmu_dir else None
             if dask_address:
@@ -152,8 +163,12 @@ def run_campaign(trials: Sequence[Trial], out_root: Path, *, workers: int | None
                 run_dask(todo, str(out_root), fmu, dask_address, record, recording=recording,
                          results=dask_results, on_started=on_started)
             else:
-                _run_pool(todo, str(out_root), fmu, workers or os.cpu_count() or 1, record, recording)
+                _run_pool(todo, str(out_root), fmu, workers or os.cpu_count() or 1, record, recording,
+                          pool)
+                pool = None
     finally:
+        if pool is not None:     # a failure before _run_pool took the pool over
+            pool.shutdown(cancel_futures=True)
         progress.close()
         # what is left there is of attempts cut short (a lost worker, an interrupt)
         shutil.rmtree(out_root / STAGING, ignore_errors=True)
@@ -267,26 +282,101 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _run_pool(trials: list[Trial], out_root: str, fmu_dir: str | None, workers: int,
-              record: Callable[[dict], None], recording: Recording = Recording()) -> None:
-    """Process pool; a worker that dies takes its in-flight trials down with it, so
-    those are rerun one by one in a fresh single-worker pool to find the culprit."""
-    ctx = multiprocessing.get_context("spawn")
-    pending = list(trials)
-    suspects: list[Trial] = []
-    pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx,
+def _new_pool(workers: int) -> cf.ProcessPoolExecutor:
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                                   initializer=_ignore_sigint)
+
+
+def start_pool(workers: int) -> cf.ProcessPoolExecutor:
+    """The campaign's process pool of `workers` processes, started now: each worker
+    imports what a trial runs (`warm_worker`) while the caller still loads and
+    plans the campaign; pass it to `run_campaign`, which shuts it down."""
+    pool = _new_pool(workers)
+    for _ in range(workers):    # one task per worker spawns each process now
+        pool.submit(warm_worker)
+    return pool
+
+
+class LongestFirst:
+    """The order a process pool runs a campaign's trials in, to keep its tail short:
+    the first trial of every group (test or sweep point) first, in trial order, so
+    each group's duration is measured early; then, of the groups with trials left,
+    the one whose finished trials took longest on average (ties in trial order).
+    With the short trials last, the workers finish close together (longest
+    processing time first). The order changes no result: every trial is
+    independent and seeded, and a reused FMU instance is reset bit for bit
+    (orchestrator/slave_pool.py)."""
+
+    def __init__(self, trials: Sequence[Trial]):
+        self._left: dict[str, list[Trial]] = {}
+        for t in trials:
+            self._left.setdefault(t.group, []).append(t)
+        self._unseen = list(self._left)
+        self._walls: dict[str, list[float]] = {}
+
+    def __bool__(self) -> bool:
+        return any(self._left.values())
+
+    def pop(self) -> Trial:
+        while self._unseen:
+            group = self._unseen.pop(0)
+            if self._left[group]:
+                return self._left[group].pop(0)
+
+        def expected(group: str) -> float:
+            walls = self._walls.get(group)
+            return sum(walls) / len(walls) if walls else math.inf
+
+        group = max((g for g, left in self._left.items() if left), key=expected)
+        return self._left[group].pop(0)
+
+    def observe(self, trial: Trial, wall_time: float | None) -> None:
+        if isinstance(wall_time, (int, float)) and math.isfinite(wall_time):
+            self._walls.setdefault(trial.group, []).append(float(wall_time))
+
+
+def _run_pool(trials: list[Trial], out_root: str, fmu_dir: str | None, workers: int,
+              record: Callable[[dict], None], recording: Recording = Recording(),
+              pool: cf.ProcessPoolExecutor | None = None) -> None:
+    """Process pool (`pool` if given, started by `start_pool`), the trials in
+    `LongestFirst` order, two per worker in flight so a worker never waits for the
+    next. A worker that dies takes its in-flight trials down with it: those are
+    rerun one by one in a fresh single-worker pool to find the culprit, the others
+    go on in a fresh pool."""
+    order = LongestFirst(trials)
+    suspects: list[Trial] = []
+    pool = pool or _new_pool(min(workers, len(trials)))
+    in_flight: dict[cf.Future, Trial] = {}
     try:
-        futures = {pool.submit(run_trial, t, out_root, fmu_dir, recording): t for t in pending}
-        for fut in cf.as_completed(futures):
-            t = futures[fut]
-            try:
-                record(fut.result())
-            except cf.process.BrokenProcessPool:
-                suspects.append(t)
+        while order or in_flight:
+            broken = False
+            while order and len(in_flight) < 2 * workers:
+                t = order.pop()
+                try:
+                    in_flight[pool.submit(run_trial, t, out_root, fmu_dir, recording)] = t
+                except cf.process.BrokenProcessPool:
+                    suspects.append(t)
+                    broken = True
+                    break
+            done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                t = in_flight.pop(fut)
+                try:
+                    res = fut.result()
+                except cf.process.BrokenProcessPool:
+                    suspects.append(t)
+                    broken = True
+                    continue
+                record(res)
+                order.observe(t, res.get("wall_time"))
+            if broken:
+                suspects.extend(in_flight.values())
+                in_flight.clear()
+                pool.shutdown(wait=True, cancel_futures=True)
+                pool = _new_pool(min(workers, len(trials)))
         pool.shutdown()
         for t in suspects:
-            pool = cf.ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_ignore_sigint)
+            pool = _new_pool(1)
             try:
                 record(pool.submit(run_trial, t, out_root, fmu_dir, recording).result())
             except cf.process.BrokenProcessPool:

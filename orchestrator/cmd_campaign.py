@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import os
 import signal
 import sys
 import time
@@ -106,6 +107,7 @@ def _count_finished(out: Path) -> int:
 
 def _main(args: argparse.Namespace, out: Path) -> int:
     from . import campaign, table1
+    from .fig6 import CampaignFig6
     from .fmi3.types import INT32
 
     if args.trials < 1:
@@ -140,21 +142,44 @@ def _main(args: argparse.Namespace, out: Path) -> int:
                                          t.stop_time) for t in trials]
         else:
             trials = _sweep_trials(args)
-        fmu_dir = _ensure_fmus(trials)
-        _check_recording(trials[0], recording, fmu_dir)
     except ValueError as exc:
         print(f"cfmmr campaign: {exc}", file=sys.stderr)
         return 2
+    # The workers start (and import what a trial runs) while this process checks
+    # the FMUs and the recording and plans the campaign folder.
+    pool = None if args.dask else campaign.start_pool(min(args.workers or os.cpu_count() or 1, len(trials)))
+    try:
+        fmu_dir = _ensure_fmus(trials)
+        _check_recording(trials[0], recording, fmu_dir)
+    except BaseException as exc:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+        if isinstance(exc, ValueError):
+            print(f"cfmmr campaign: {exc}", file=sys.stderr)
+            return 2
+        raise
     t0 = time.perf_counter()
     ran: list[str] = []
+    figures = (CampaignFig6(out, [t.key for t in trials], {t.key: t.group for t in trials})
+               if args.what == "table1" else None)
+
+    def on_result(res: dict) -> None:
+        ran.append(res["key"])
+        if figures is not None:
+            figures.on_result(res)
+
     try:
         results = campaign.run_campaign(trials, out, workers=args.workers, dask_address=args.dask,
                                         fmu_dir=fmu_dir, quiet=args.quiet, recording=recording,
                                         dask_results=args.dask_results, replace=args.replace,
-                                        on_result=lambda r: ran.append(r["key"]))
-    except ValueError as exc:   # e.g. --dask local:x
-        print(f"cfmmr campaign: {exc}", file=sys.stderr)
-        return 2
+                                        on_result=on_result, pool=pool)
+    except BaseException as exc:
+        if figures is not None:
+            figures.close()     # the drawings already started finish; no new ones
+        if isinstance(exc, ValueError):     # e.g. --dask local:x
+            print(f"cfmmr campaign: {exc}", file=sys.stderr)
+            return 2
+        raise
     wall = time.perf_counter() - t0
     failed = [r for r in results if r["status"] != "ok"]
     (out / "campaign.json").write_text(json.dumps({
@@ -167,7 +192,7 @@ def _main(args: argparse.Namespace, out: Path) -> int:
         rows = table1.aggregate(results)
         table1.write_csv(rows, out / "table1.csv")
         table1.write_markdown(rows, out / "table1.md")
-        _fig6(out, results)
+        figures.close(results)
         print(f"wrote {out / 'table1.md'} and {out / 'table1.csv'}")
     else:
         print(sweep_table(out))
@@ -284,13 +309,3 @@ def _sweep_trials(args):
                                 seed=args.first_seed + k, group=group, stop_time=args.stop_time))
     return trials
 
-
-def _fig6(out: Path, results) -> None:
-    """Fig. 6: the robot at t = 4, 12, 60 s on carpet (test 1) and sand-and-rock (test 7)."""
-    from .fig6 import write_fig6
-
-    for test, label in ((1, "carpet"), (7, "sand_rock")):
-        run = next((r for r in results if r["group"] == f"test{test}" and r["status"] == "ok"), None)
-        if run is not None:
-            write_fig6(Path(run["out_dir"]), out / f"fig6_{label}.png",
-                       title=f"Table I test {test}, {label}, trial {run['seed']}")

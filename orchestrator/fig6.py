@@ -3,7 +3,8 @@ and 60 s, one panel per instant, each with the frame bend (the robot drawn by
 orchestrator.plot.draw_robot), the paths of both axles and of R up to that instant,
 the goal and the rocks; axes in m, one common extent, and a title naming the test,
 the terrain and the trial. Written by `cfmmr campaign table1` (fig6_carpet.png from
-test 1, fig6_sand_rock.png from test 7) and by `cfmmr plot RUN` (plots/fig6.png).
+test 1, fig6_sand_rock.png from test 7, by CampaignFig6 while the other trials run)
+and by `cfmmr plot RUN` (plots/fig6.png).
 
 The rocks are not recorded in a run: they follow from the plant's terrain, seed and
 start pose (plant/terrain.py), so they are regenerated here from run.json's plant
@@ -11,9 +12,10 @@ parameters, without stepping any physics.
 """
 from __future__ import annotations
 
+import concurrent.futures as cf
 import re
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -53,10 +55,11 @@ def write_fig6(run_dir: Path | str, out_path: Path | str, times: Sequence[float]
     """Fig. 6 of the run in run_dir into out_path; None (nothing written) if the run
     lacks the axle poses or covers none of `times`."""
     require("plot", "Fig. 6 (orchestrator/fig6.py)")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # The object-oriented API on the Agg canvas, not pyplot: no global figure
+    # manager (so a campaign can draw this in a thread beside its workers) and no
+    # pyplot import (about half a second of a campaign's serial tail).
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
     from matplotlib.patches import Circle
 
     from .plot import _geometry, _load_run, _parameters, draw_robot, signals
@@ -81,7 +84,15 @@ def write_fig6(run_dir: Path | str, out_path: Path | str, times: Sequence[float]
     xs, ys = np.concatenate([x1, x2, [goal[0]]]), np.concatenate([y1, y2, [goal[1]]])
     extent = (xs.min() - margin, xs.max() + margin, ys.min() - margin, ys.max() + margin)
 
-    fig, axes = plt.subplots(1, len(instants), figsize=(4.6 * len(instants), 4.8), squeeze=False)
+    fig = Figure(figsize=(4.6 * len(instants), 4.8))
+    FigureCanvasAgg(fig)
+    # Fixed margins in inches (tick labels, axis labels, the legend row and the
+    # title), not tight_layout: the panels share one extent, so one layout fits all,
+    # and tight_layout's text measuring costs as much as drawing the figure.
+    width = 4.6 * len(instants)
+    fig.subplots_adjust(left=0.75 / width, right=1 - 0.15 / width, bottom=0.95 / 4.8,
+                        top=1 - 0.55 / 4.8, wspace=0.75 * len(instants) / width)
+    axes = fig.subplots(1, len(instants), squeeze=False)
     for ax, when in zip(axes[0], instants):
         k = int(np.argmin(np.abs(t - when)))
         for rock in rocks:
@@ -105,8 +116,74 @@ def write_fig6(run_dir: Path | str, out_path: Path | str, times: Sequence[float]
         labels.append("rocks")
     fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8)
     fig.suptitle(title or default_title(info))
-    fig.tight_layout(rect=(0, 0.07, 1, 0.95))
     out_path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out_path, dpi=110)
-    plt.close(fig)
     return out_path
+
+
+# Table I's Fig. 6: (the test's trial group, the file's terrain label).
+CAMPAIGN_FIG6 = (("test1", "carpet"), ("test7", "sand_rock"))
+
+
+class CampaignFig6:
+    """A Table I campaign's Fig. 6 files, each drawn from the first trial of its test
+    (in trial order) that finished ok, in one background thread as soon as that
+    trial is known, so that the drawing overlaps the trials still running instead
+    of following the campaign.
+
+    `on_result` takes each result as the campaign records it (its run folder
+    complete); `close(results)` draws what the results delivered before this process
+    started (a resumed campaign) decide, waits for every drawing and raises the first
+    drawing's error; `close()` (a campaign cut short) only lets the drawing under way
+    finish.
+    """
+
+    def __init__(self, out: Path | str, keys: Sequence[str], groups: Mapping[str, str],
+                 figures: Sequence[tuple[str, str]] = CAMPAIGN_FIG6):
+        self.out = Path(out)
+        self._order = {g: [k for k in keys if groups[k] == g] for g, _ in figures}
+        self._labels = dict(figures)
+        self._done: dict[str, Mapping] = {}
+        self._drawn: set[str] = set()
+        self._jobs: list[cf.Future] = []
+        self._pool = cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="fig6")
+
+    def _choice(self, group: str) -> Mapping | None:
+        """The first ok trial of the group once every trial before it is done."""
+        for key in self._order[group]:
+            res = self._done.get(key)
+            if res is None:
+                return None
+            if res["status"] == "ok":
+                return res
+        return None
+
+    def _draw(self, group: str) -> None:
+        run = self._choice(group)
+        if run is None or group in self._drawn:
+            return
+        self._drawn.add(group)
+        test = group.removeprefix("test")
+        label = self._labels[group]
+        self._jobs.append(self._pool.submit(
+            write_fig6, Path(run["out_dir"]), self.out / f"fig6_{label}.png",
+            title=f"Table I test {test}, {label}, trial {run['seed']}"))
+
+    def on_result(self, res: Mapping) -> None:
+        self._done[res["key"]] = res
+        if res.get("group") in self._order:
+            self._draw(res["group"])
+
+    def close(self, results: Sequence[Mapping] | None = None) -> None:
+        if results is None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            return
+        try:
+            for res in results:
+                self._done.setdefault(res["key"], res)
+            for group in self._order:
+                self._draw(group)
+            for job in self._jobs:
+                job.result()
+        finally:
+            self._pool.shutdown(wait=True, cancel_futures=True)

@@ -432,12 +432,15 @@ def read_timeseries(run: Path | str, columns: Sequence[str] | None = None) -> di
 
     want = None if columns is None else ["time"] + [c for c in dict.fromkeys(columns) if c != "time"]
     try:
-        if want is not None:
-            have = set(pq.read_schema(path).names)
-            missing = [c for c in want if c not in have]
-            if missing:
-                raise KeyError(f"{path}: no column {', '.join(missing)}")
-        table = pq.read_table(path, columns=want, memory_map=True, page_checksum_verification=True)
+        # ParquetFile, not read_table: one file needs no pyarrow.dataset (whose import
+        # is most of a campaign trial's first read-back) and is read in half the time
+        with pq.ParquetFile(path, memory_map=True, page_checksum_verification=True) as file:
+            if want is not None:
+                have = set(file.schema_arrow.names)
+                missing = [c for c in want if c not in have]
+                if missing:
+                    raise KeyError(f"{path}: no column {', '.join(missing)}")
+            table = file.read(columns=want)
     except KeyError:
         raise
     except Exception as exc:  # a truncated or foreign file: say which

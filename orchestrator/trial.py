@@ -12,6 +12,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import dataclasses
+import importlib
 import json
 import os
 import shutil
@@ -36,6 +37,20 @@ STAGING = ".staging"
 #: the FMU instances this worker process (thread) keeps between its trials
 WORKER_SLAVES = SlavePool()
 atexit.register(WORKER_SLAVES.release)
+
+
+#: what every trial imports, loaded by `warm_worker` before the first trial arrives
+_TRIAL_MODULES = ("cfmmr.orchestrator.runner", "cfmmr.orchestrator.scenario.cache",
+                  "cfmmr.orchestrator.runfolder", "cfmmr.orchestrator.recorder", "pyarrow.parquet",
+                  "numpy", "cfmmr.plant._pybullet")
+
+
+def warm_worker() -> None:
+    """Import what a trial runs, in a worker process that has no trial yet (the
+    campaign's pool starts its workers while it still plans: orchestrator.campaign
+    start_pool)."""
+    for name in _TRIAL_MODULES:
+        importlib.import_module(name)
 
 
 @dataclasses.dataclass(frozen=True)

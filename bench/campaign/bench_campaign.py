@@ -32,7 +32,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from cfmmr.orchestrator.campaign import Recording, Trial, run_campaign, run_trial
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from bytecode import byte_compile  # noqa: E402  (bench/bytecode.py)
+
+from cfmmr.orchestrator.campaign import Recording, Trial, run_campaign, run_trial, start_pool
 from cfmmr.orchestrator.recorder import TIMESERIES, export_csv, read_timeseries
 from cfmmr.orchestrator.table1 import scenario_dir
 
@@ -106,9 +109,12 @@ def sweep(args) -> dict:
         trials = [Trial(f"p{p + 1}-trial{k + 1}", TEST1, overrides=(f"K.k1={v}",), seed=k + 1,
                         group=f"K.k1={v}", stop_time=args.stop_time)
                   for p, v in enumerate(k1) for k in range(per_point)][: args.trials]
+        byte_compile()
         t0 = time.perf_counter()
         arrivals: list[float] = []
-        where = {"dask_address": f"local:{args.workers}"} if args.on == "dask" else {"workers": args.workers}
+        # as `cfmmr campaign` does: the pool's workers start before the campaign is planned
+        where = ({"dask_address": f"local:{args.workers}"} if args.on == "dask" else
+                 {"workers": args.workers, "pool": start_pool(min(args.workers, len(trials)))})
         results = run_campaign(trials, root / "c", fmu_dir=fmu, quiet=True,
                                on_result=lambda r: arrivals.append(time.perf_counter() - t0), **where)
         wall = time.perf_counter() - t0

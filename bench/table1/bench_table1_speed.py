@@ -18,6 +18,9 @@ Table I speed target (at most 0.5). Run from the repository root:
 
 `--set` is passed to the campaign (repeatable). The Husky part alone:
 `--only husky`; the campaign alone: `--only campaign`.
+
+Before the campaign, the cfmmr package is byte-compiled, as pip does when it
+installs a wheel (bench/bytecode.py says why).
 """
 from __future__ import annotations
 
@@ -30,6 +33,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from bytecode import byte_compile  # noqa: E402  (bench/bytecode.py)
 
 TESTS = 7
 TRIAL_SECONDS = 60.0
@@ -108,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{TESTS} tests x {a.trials} trials x {TRIAL_SECONDS:g} s = {sim:g} s simulated, {a.workers} workers")
     camp = husky = None
     if a.only != "husky":
+        byte_compile()
         camp = campaign_wall(a.trials, a.workers, a.set)
         print(f"campaign table1 {' '.join('--set ' + s for s in a.set)}: {camp:8.1f} s wall")
     if a.only != "campaign":
