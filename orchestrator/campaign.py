@@ -90,7 +90,7 @@ class CampaignProgress:
 def run_campaign(trials: Sequence[Trial], out_root: Path, *, workers: int | None = None,
                  dask_address: str | None = None, fmu_dir: Path | None = None,
                  quiet: bool = False, on_result: Callable[[dict], None] | None = None,
-                 recording: Recording = Recording(), dask_results: str = "client",
+                 recording: Recording = Recording(), dask_results: str = "auto",
                  on_started: Callable[[dict], None] | None = None, replace: bool = False,
                  pool: cf.ProcessPoolExecutor | None = None) -> list[dict]:
     """Run every trial not already finished in out_root; return all results in trial order.
@@ -103,8 +103,9 @@ def run_campaign(trials: Sequence[Trial], out_root: Path, *, workers: int | None
     dask_address: a scheduler address (or "local:N" for a LocalCluster of N
     worker processes) to run on Dask instead of the process pool; dask_results:
     "client" (workers return each trial's files to this process, no shared
-    filesystem needed) or "shared" (workers write into out_root, which they must
-    see at the same path). on_started gets {"key", "worker", "pid"} when a trial
+    filesystem needed), "shared" (workers write into out_root, which they must
+    see at the same path) or "auto" (shared on "local:N", client elsewhere:
+    orchestrator.campaign_dask.resolve_results). on_started gets {"key", "worker", "pid"} when a trial
     starts on a Dask worker. pool: a process pool from `start_pool` to run on
     (shut down here, used or not). Raises `Interrupted` (after stopping the
     workers) when the campaign is interrupted; everything finished is kept.

@@ -6,11 +6,13 @@
   behaviour of registered worker plugins); it writes them once
   into the worker machine's temp folder, ``cfmmr-fmus/<sha256 of the bundle>/``,
   where every trial of that worker finds them. Trials never build FMUs.
-- Results: with ``results="client"`` (default; no shared filesystem needed) a
-  worker runs the trial in a local temp folder and returns its files with the
-  result; the client writes them into the campaign folder. With
-  ``results="shared"`` the workers write into the campaign folder themselves,
-  which they must see at the same path (NFS, a cluster's shared home).
+- Results: with ``results="client"`` (no shared filesystem needed) a worker runs
+  the trial in a local temp folder and returns its files with the result; the
+  client writes them into the campaign folder. With ``results="shared"`` the
+  workers write into the campaign folder themselves, which they must see at the
+  same path (NFS, a cluster's shared home). ``"auto"`` (default) is "shared" on a
+  "local:N" cluster, whose workers are processes of this machine, and "client"
+  on any other scheduler (`resolve_results`).
 - Worker loss: a worker that dies mid-trial (killed, out of memory, its machine
   lost) makes the scheduler rerun its trial on another worker; the scheduler's
   ``distributed.scheduler.allowed-failures`` bounds how often ("local:N" sets
@@ -41,7 +43,7 @@ from .trial import Recording, Trial, TrialResult, place, run_trial
 
 STARTED_TOPIC = "cfmmr-trial-started"
 LOCAL_PREFIX = "local:"
-RESULTS = ("client", "shared")
+RESULTS = ("auto", "client", "shared")
 PLUGIN_NAME = "cfmmr-ship-fmus"
 #: preload (script text) of a local cluster's workers: they share the terminal's
 #: process group, so Ctrl-C reaches them too; they leave it to the campaign
@@ -138,6 +140,17 @@ def _announce(key: str) -> None:
                                      "host": socket.gethostname(), "pid": os.getpid()})
 
 
+def resolve_results(results: str, address: str) -> str:
+    """"client" or "shared" for a results choice of RESULTS and a scheduler
+    address: "auto" is "shared" on a local cluster (the same filesystem, nothing to
+    ship), "client" elsewhere."""
+    if results not in RESULTS:
+        raise ValueError(f"dask results must be one of {', '.join(RESULTS)}, got {results!r}")
+    if results == "auto":
+        return "shared" if address.startswith(LOCAL_PREFIX) else "client"
+    return results
+
+
 @contextlib.contextmanager
 def connect(address: str) -> Iterator[Any]:
     """A Client of the scheduler at `address`, or of a LocalCluster for "local:N"."""
@@ -169,12 +182,11 @@ def connect(address: str) -> Iterator[Any]:
 
 def run_dask(trials: list[Trial], out_root: str, fmu_dir: str | None, address: str,
              record: Callable[[dict], None], *, recording: Recording = Recording(),
-             results: str = "client", on_started: Callable[[dict], None] | None = None) -> None:
+             results: str = "auto", on_started: Callable[[dict], None] | None = None) -> None:
     """Run `trials` on the cluster; `record` each result as it arrives."""
     from distributed import as_completed
 
-    if results not in RESULTS:
-        raise ValueError(f"dask results must be one of {', '.join(RESULTS)}, got {results!r}")
+    results = resolve_results(results, address)
     with connect(address) as client:
         digest = None
         if fmu_dir:

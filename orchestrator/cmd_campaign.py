@@ -39,9 +39,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dask", metavar="ADDRESS", default=None,
                         help="run on a Dask distributed scheduler, e.g. tcp://127.0.0.1:8786, "
                              "or local:N for a local cluster of N worker processes")
-    parser.add_argument("--dask-results", choices=("client", "shared"), default="client",
+    parser.add_argument("--dask-results", choices=("auto", "client", "shared"), default="auto",
                         help="client: workers send each trial's files back (no shared filesystem "
-                             "needed, default); shared: workers write into --out themselves")
+                             "needed); shared: workers write into --out themselves; auto (default): "
+                             "shared on a local:N cluster, client elsewhere")
     parser.add_argument("--out", type=Path, default=None, help="campaign folder (default runs/campaign-<what>)")
     parser.add_argument("--replace", action="store_true",
                         help="--out holds another campaign (or an earlier run): delete its files first "

@@ -210,3 +210,14 @@ def test_a_dask_worker_keeps_its_fmu_instances_from_task_to_task(tmp_path, fmu_d
     assert [r["status"] for r in results] == ["ok"] * 3, [r["message"] for r in results]
     assert all("timeseries.parquet" in r["files"] for r in results)
     assert (after[0] - before[0], after[1] - before[1]) == (6, 12)
+
+
+def test_auto_results_are_shared_on_a_local_cluster_only():
+    from cfmmr.orchestrator.campaign_dask import resolve_results
+
+    assert resolve_results("auto", "local:2") == "shared"            # this machine's processes
+    assert resolve_results("auto", "tcp://10.0.0.5:8786") == "client"
+    assert resolve_results("client", "local:2") == "client"          # an explicit choice stands
+    assert resolve_results("shared", "tcp://10.0.0.5:8786") == "shared"
+    with pytest.raises(ValueError, match="auto, client, shared"):
+        resolve_results("nfs", "local:2")
