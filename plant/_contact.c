@@ -20,7 +20,19 @@
  *
  * joint_torques(...): the motor line, the resisting torques and the frame springs of
  * one physics step (plant/motor.py joint_torques, the reference), here so that the
- * plant's per-physics-step arithmetic runs in one call. */
+ * plant's per-physics-step arithmetic runs in one call.
+ *
+ * steps(n, calls, body, client, sensed, controlled, mode, world, tau, k, c, line,
+ *       contact, external): n physics steps of CfmmrPlant.step's loop (plant/cfmmr_plant.py
+ *   _steps_python, the reference): per step getJointStates, the contact law and
+ *   its forces (or the held external torques), joint_torques, TORQUE_CONTROL and
+ *   stepSimulation, through the same pybullet functions with the same values, so
+ *   the same bits; what it saves is the interpreter's work between those calls.
+ *   calls:   (getJointStates, setJointMotorControlArray, stepSimulation,
+ *             getLinkStates, applyExternalForce, applyExternalTorque)
+ *   mode, world: pybullet.TORQUE_CONTROL, pybullet.WORLD_FRAME
+ *   contact: None, or (wheel_links, axle_links, params, hist, last) of the law
+ *   external: {link: (tx, ty, tz)} held torques in the world frame */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
@@ -388,12 +400,212 @@ done:
     return out;
 }
 
+/* f(*args) with args borrowed; a new reference or NULL. */
+static PyObject *call(PyObject *f, PyObject *const *args, size_t n)
+{
+    return PyObject_Vectorcall(f, args, n, NULL);
+}
+
+/* A 3-tuple of floats from three doubles. */
+static PyObject *vec3(double x, double y, double z)
+{
+    PyObject *t = PyTuple_New(3);
+    if (t == NULL)
+        return NULL;
+    PyTuple_SET_ITEM(t, 0, PyFloat_FromDouble(x));
+    PyTuple_SET_ITEM(t, 1, PyFloat_FromDouble(y));
+    PyTuple_SET_ITEM(t, 2, PyFloat_FromDouble(z));
+    if (PyErr_Occurred()) {
+        Py_DECREF(t);
+        return NULL;
+    }
+    return t;
+}
+
+/* The contact law's forces of one physics step (WheelTerrainContact.apply): a new
+ * reference to the wheels' resisting torques, or NULL. */
+static PyObject *apply_contact(PyObject *const *fn, PyObject *body, PyObject *client, PyObject *world,
+                               PyObject *contact, PyObject *external)
+{
+    PyObject *wheel_links = PyTuple_GET_ITEM(contact, 0), *axle_links = PyTuple_GET_ITEM(contact, 1);
+    PyObject *one = PyLong_FromLong(1);
+    if (one == NULL)
+        return NULL;
+    PyObject *ls_args[5] = {body, wheel_links, one, one, client};
+    PyObject *states = call(fn[3], ls_args, 5);
+    Py_DECREF(one);
+    if (states == NULL)
+        return NULL;
+    PyObject *law_args = PyTuple_Pack(4, states, PyTuple_GET_ITEM(contact, 2), PyTuple_GET_ITEM(contact, 3),
+                                      PyTuple_GET_ITEM(contact, 4));
+    Py_DECREF(states);
+    if (law_args == NULL)
+        return NULL;
+    PyObject *out = contact_apply(NULL, law_args);
+    Py_DECREF(law_args);
+    if (out == NULL)
+        return NULL;
+    const Py_ssize_t n_axles = PySequence_Size(axle_links);
+    if (n_axles < 0 || PyTuple_GET_SIZE(out) < 9 * n_axles) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "steps: the contact law's axles and axle_links disagree");
+        Py_DECREF(out);
+        return NULL;
+    }
+    for (Py_ssize_t a = 0; a < n_axles; a++) {
+        PyObject *link = PySequence_GetItem(axle_links, a);
+        if (link == NULL)
+            goto fail;
+        const Py_ssize_t i = 9 * a;
+        double v[9];
+        for (int j = 0; j < 9; j++)
+            v[j] = PyFloat_AS_DOUBLE(PyTuple_GET_ITEM(out, i + j));
+        if (PyDict_GET_SIZE(external)) {
+            PyObject *extra = PyDict_GetItemWithError(external, link);
+            if (extra == NULL && PyErr_Occurred()) {
+                Py_DECREF(link);
+                goto fail;
+            }
+            if (extra != NULL) {
+                double e[3];
+                for (int j = 0; j < 3; j++) {
+                    PyObject *item = PySequence_GetItem(extra, j);
+                    e[j] = item ? PyFloat_AsDouble(item) : -1.0;
+                    Py_XDECREF(item);
+                    if (e[j] == -1.0 && PyErr_Occurred()) {
+                        Py_DECREF(link);
+                        goto fail;
+                    }
+                }
+                v[6] = v[6] + e[0];
+                v[7] = v[7] + e[1];
+                v[8] = v[8] + e[2];
+            }
+        }
+        PyObject *force = vec3(v[0], v[1], v[2]), *centre = vec3(v[3], v[4], v[5]), *torque = vec3(v[6], v[7], v[8]);
+        PyObject *r1 = NULL, *r2 = NULL;
+        if (force != NULL && centre != NULL && torque != NULL) {
+            PyObject *fa[6] = {body, link, force, centre, world, client};
+            r1 = call(fn[4], fa, 6);
+            if (r1 != NULL) {
+                PyObject *ta[5] = {body, link, torque, world, client};
+                r2 = call(fn[5], ta, 5);
+            }
+        }
+        Py_XDECREF(force);
+        Py_XDECREF(centre);
+        Py_XDECREF(torque);
+        Py_XDECREF(r1);
+        Py_DECREF(link);
+        if (r2 == NULL)
+            goto fail;
+        Py_DECREF(r2);
+    }
+    PyObject *resisting = PyTuple_GetSlice(out, 9 * n_axles, PyTuple_GET_SIZE(out));
+    Py_DECREF(out);
+    return resisting;
+fail:
+    Py_DECREF(out);
+    return NULL;
+}
+
+static PyObject *steps(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_ssize_t n;
+    PyObject *calls, *body, *client, *sensed, *controlled, *mode, *world, *tau, *k, *c, *line, *contact, *external;
+    if (!PyArg_ParseTuple(args, "nO!OOOOOOOOOOOO!:steps", &n, &PyTuple_Type, &calls, &body, &client, &sensed,
+                          &controlled, &mode, &world, &tau, &k, &c, &line, &contact, &PyDict_Type, &external))
+        return NULL;
+    if (PyTuple_GET_SIZE(calls) != 6) {
+        PyErr_SetString(PyExc_ValueError, "steps: calls must hold the six pybullet functions");
+        return NULL;
+    }
+    if (contact != Py_None && (!PyTuple_Check(contact) || PyTuple_GET_SIZE(contact) != 5)) {
+        PyErr_SetString(PyExc_ValueError, "steps: contact must be None or a 5-tuple");
+        return NULL;
+    }
+    const Py_ssize_t n_sensed = PySequence_Size(sensed);
+    if (n_sensed < 0)
+        return NULL;
+    PyObject *const *fn = &PyTuple_GET_ITEM(calls, 0);
+    PyObject *empty = PyTuple_New(0);
+    PyObject *kwnames = Py_BuildValue("(ss)", "forces", "physicsClientId");
+    PyObject *held = PyDict_Items(external);
+    PyObject *result = NULL;
+    if (empty == NULL || kwnames == NULL || held == NULL)
+        goto done;
+    for (Py_ssize_t step = 0; step < n; step++) {
+        PyObject *states = NULL, *resisting = NULL;
+        if (n_sensed) {
+            PyObject *ja[3] = {body, sensed, client};
+            states = call(fn[0], ja, 3);
+        } else {
+            states = empty;
+            Py_INCREF(states);
+        }
+        if (states == NULL)
+            goto done;
+        if (contact != Py_None) {
+            resisting = apply_contact(fn, body, client, world, contact, external);
+            if (resisting == NULL) {
+                Py_DECREF(states);
+                goto done;
+            }
+        } else {
+            resisting = Py_None;
+            Py_INCREF(resisting);
+            for (Py_ssize_t i = 0; i < PyList_GET_SIZE(held); i++) {
+                PyObject *pair = PyList_GET_ITEM(held, i);
+                PyObject *ta[5] = {body, PyTuple_GET_ITEM(pair, 0), PyTuple_GET_ITEM(pair, 1), world, client};
+                PyObject *r = call(fn[5], ta, 5);
+                if (r == NULL) {
+                    Py_DECREF(states);
+                    Py_DECREF(resisting);
+                    goto done;
+                }
+                Py_DECREF(r);
+            }
+        }
+        PyObject *jt_args = PyTuple_Pack(6, states, tau, resisting, k, c, line);
+        Py_DECREF(states);
+        Py_DECREF(resisting);
+        if (jt_args == NULL)
+            goto done;
+        PyObject *forces = joint_torques(NULL, jt_args);
+        Py_DECREF(jt_args);
+        if (forces == NULL)
+            goto done;
+        PyObject *ma[5] = {body, controlled, mode, forces, client};
+        PyObject *r = PyObject_Vectorcall(fn[1], ma, 3, kwnames);
+        Py_DECREF(forces);
+        if (r == NULL)
+            goto done;
+        Py_DECREF(r);
+        PyObject *sa[1] = {client};
+        r = call(fn[2], sa, 1);
+        if (r == NULL)
+            goto done;
+        Py_DECREF(r);
+    }
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    Py_XDECREF(empty);
+    Py_XDECREF(kwnames);
+    Py_XDECREF(held);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"joint_torques", joint_torques, METH_VARARGS,
      "joint_torques(states, commands, resisting, stiffness, damping, line) -> the wheel and frame joint "
      "torques of one physics step (plant/motor.py joint_torques)"},
     {"apply", contact_apply, METH_VARARGS,
      "apply(states, params, hist, last) -> per axle force, centre, torque; the wheel torques"},
+    {"steps", steps, METH_VARARGS,
+     "steps(n, calls, body, client, sensed, controlled, mode, world, tau, k, c, line, contact, external): "
+     "n physics steps of CfmmrPlant.step's loop (plant/cfmmr_plant.py _steps_python)"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -27,10 +27,10 @@ from .gauge_errors import GaugeChain, GaugeErrors
 from .model import PlantModel, uses_soil_law
 from .motor import POLOLU_37D_50_7V2 as GEARMOTOR, joint_torques as _joint_torques_py
 
-try:        # the per-physics-step torques in C (plant/_contact.c); same bits as plant/motor.py
-    from ._contact import joint_torques
+try:        # the per-physics-step torques and loop in C (plant/_contact.c); same bits as Python
+    from ._contact import joint_torques, steps as _native_steps
 except ImportError:         # no compiler at install
-    joint_torques = _joint_torques_py
+    joint_torques, _native_steps = _joint_torques_py, None
 from .sensors import TWO_PI, StrainGauges, axle_motion, axle_vectors, pair_pose_values, wrap
 from .soil import CARPET_ROLLING_RADIUS_DEFICIT, TERRAIN_SURFACES, BekkerSoil, DiameterSinkage
 from .terrain import build_terrain, terrain_by_name
@@ -41,6 +41,9 @@ _WHEEL_OUT = ("axle1.theta_left", "axle1.theta_right", "axle2.theta_left", "axle
 _POSE_OUT = ("axle1.x", "axle1.y", "axle1.phi", "axle2.x", "axle2.y", "axle2.phi",
              "x_R", "y_R", "phi_R", "off_tracking")
 _SLIP_OUT = ("axle1.slip_left", "axle1.slip_right", "axle2.slip_left", "axle2.slip_right")
+# The pybullet functions of a physics step, in the order of plant/_contact.c steps.
+_PB_CALLS = (pb.getJointStates, pb.setJointMotorControlArray, pb.stepSimulation, pb.getLinkStates,
+             pb.applyExternalForce, pb.applyExternalTorque)
 _PAIR_DIAG = ("gamma", "axle1.psi", "axle2.psi", "frame_twist", "rock_contacts", "rock_strike_steps")
 # Outputs of the contract (docs/interfaces.md, with the default 5 gauges) and the
 # extra diagnostics this plant adds; collision is a bool, everything else a float.
@@ -131,6 +134,10 @@ class CfmmrPlant:
     chord heading), gamma the heading of C_N -> C_1, and collision also between
     modules that are not neighbours. n_axles = 2 is the two-axle plant, bit for bit.
     """
+
+    #: the physics steps of `step` in C (plant/_contact.c steps) when it is built; the
+    #: Python loop (`_steps_python`, the reference) otherwise or when this is False
+    native_loop: bool = True
 
     def __init__(self, terrain: str = "carpet", seed: int = 0,
                  x0: float = DEFAULT.task.x0, y0: float = DEFAULT.task.y0,
@@ -525,6 +532,27 @@ class CfmmrPlant:
                 raise ValueError(f"input {name} is {value!r}")
             tau[k] = float(value)
         self._tau = tau
+        contact = self._contact
+        # the contact law's Python reference (contact.native False) keeps the Python loop
+        if _native_steps is not None and self.native_loop and (contact is None or contact.native):
+            python_springs = self.model.springs == "python"
+            line = self._motor_line
+            wheels, frame = self._wheel_idx, self._frame_idx
+            _native_steps(n, _PB_CALLS, self._body, self._client,
+                          (wheels if line is not None else []) + (frame if python_springs else []),
+                          wheels + frame if python_springs else wheels, pb.TORQUE_CONTROL, pb.WORLD_FRAME, tau,
+                          self._k if python_springs else (), self._c if python_springs else (), line,
+                          None if contact is None else contact.native_plan(), self._external)
+        else:
+            self._steps_python(n, tau)
+        self._ticks += n
+        self._outputs = self._measure() if self.n_axles == 2 else self._measure_chain()
+        return dict(self._outputs)
+
+    def _steps_python(self, n: int, tau: list[float]) -> None:
+        """n physics steps with the wheel torques tau held: the reference of
+        plant/_contact.c steps, which runs the same calls with the same values
+        (tests/plant/test_plant_native_loop.py)."""
         c, body = self._client, self._body
         wheels, frame = self._wheel_idx, self._frame_idx
         python_springs = self.model.springs == "python"
@@ -555,9 +583,6 @@ class CfmmrPlant:
             pb.setJointMotorControlArray(body, controlled, pb.TORQUE_CONTROL, forces=forces,
                                          physicsClientId=c)
             pb.stepSimulation(c)
-        self._ticks += n
-        self._outputs = self._measure() if self.n_axles == 2 else self._measure_chain()
-        return dict(self._outputs)
 
     # ------------------------------------------------------------------ sensing
     def _measure(self) -> dict[str, float | bool]:

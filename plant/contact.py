@@ -150,6 +150,11 @@ class WheelTerrainContact:
         history, last = state
         self._history, self._last = array("d", history), array("d", last)
 
+    def native_plan(self) -> tuple:
+        """What plant/_contact.c steps needs to apply this law at every physics step
+        (as `apply` does): (wheel_links, axle_links, params, history, last)."""
+        return (self.wheel_links, tuple(self.axle_links), self._params, self._history, self._last)
+
     def apply(self, external: dict[int, tuple[float, float, float]]) -> tuple[float, ...]:
         """Apply this step's ground forces (plus the held external axle torques) and
         return the wheels' resisting torques T [N.m] (the caller subtracts them
