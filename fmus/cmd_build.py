@@ -231,6 +231,9 @@ def main(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     fmi = getattr(args, "fmi", None)
+    if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
+        print(f"cfmmr build: --out {args.out} is a file, not a folder", file=sys.stderr)
+        return 2
     try:
         names = naxle_refs(axles, fmi) if axles is not None else args.names or None
         built = ensure_built(args.out, names, force=args.force, backend=getattr(args, "backend", None), fmi=fmi)

@@ -163,6 +163,10 @@ def test_cli_build(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert (tmp_path / "DynamicController.fmu").exists()
     assert "DynamicController:" in capsys.readouterr().out
     assert main(["build", "--out", str(tmp_path), "Nope"]) == 2
+    capsys.readouterr()
+    (tmp_path / "afile").write_text("x")
+    assert main(["build", "--out", str(tmp_path / "afile")]) == 2
+    assert f"--out {tmp_path / 'afile'} is a file, not a folder" in capsys.readouterr().err
 
 
 def test_shim_needs_no_libpython_and_exports_fmi2(built_fmu) -> None:
