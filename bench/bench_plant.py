@@ -20,6 +20,10 @@ Run from the repository root:
                                           [--baseline old] [--breakdown]
     .venv/bin/python bench/bench_plant.py --axles 2,3,4,5,6 [--seconds 10] [--terrains carpet,sand]
 
+--loops times the default plant's CPU per physics step with its physics steps in C
+(plant/_contact.c steps, the default) against the Python loop they replace, per
+terrain, interleaved, best of --repeat.
+
 --queries times, on a sand plant, the state queries a physics step could use (the
 four wheels' link states, against the axles' states: the front link, the base pose
 and velocity) and the per-physics-step torques in C against their Python reference
@@ -78,15 +82,17 @@ def plant_kwargs(name: str, terrain: str) -> dict:
 
 
 def run(terrain: str, seconds: float, n_segments: int, physics_rate: float,
-        model: PlantModel, python_law: bool = False, n_axles: int = 2,
-        **plant_kwargs) -> tuple[float, int, float]:
-    """(wall time [s], rock-strike steps, mean |slip|) of one 60 s drive."""
+        model: PlantModel, python_law: bool = False, n_axles: int = 2, native_loop: bool = True,
+        clock=time.perf_counter, **plant_kwargs) -> tuple[float, int, float]:
+    """(time [s] by `clock`, wall by default, rock-strike steps, mean |slip|) of one
+    60 s drive; native_loop False runs the physics steps' Python loop."""
     dt = DEFAULT.rates.dt
     r_w = DEFAULT.geometry.wheel_radius
     with CfmmrPlant(terrain=terrain, seed=1, x0=-1.0, y0=-1.0, n_segments=n_segments,
                     physics_rate=physics_rate, model=model, n_axles=n_axles, **plant_kwargs) as plant:
         if python_law and plant._contact is not None:
             plant._contact.native = False
+        plant.native_loop = native_loop
         if n_axles == 2:
             inputs, wheels, slips, turn = INPUTS, WHEELS, SLIPS, (1.0, -1.0)
         else:
@@ -99,7 +105,7 @@ def run(terrain: str, seconds: float, n_segments: int, physics_rate: float,
         prev = [out[w] for w in wheels]
         steps = int(round(seconds / dt))
         slip = 0.0
-        t0 = time.perf_counter()
+        t0 = clock()
         for k in range(steps):
             dw = 2.0 * math.sin(2.0 * math.pi * k * dt / 7.0)
             v = 0.2 if (k // 1500) % 2 == 0 else -0.2
@@ -109,8 +115,24 @@ def run(terrain: str, seconds: float, n_segments: int, physics_rate: float,
             tau = [max(-0.3, min(0.3, 0.1 * (c - r))) for c, r in zip(cmd, rate)]
             out = plant.step(dt, dict(zip(inputs, tau)))
             slip += sum(abs(out[s]) for s in slips)
-        wall = time.perf_counter() - t0
+        wall = clock() - t0
         return wall, int(out["rock_strike_steps"]), slip / (2 * n_axles * steps)
+
+
+def loops(terrains: list[str], seconds: float, repeat: int, n_segments: int, physics_rate: float) -> None:
+    """CPU time per physics step of the default plant with its physics steps in C
+    (plant/_contact.c steps) and in the Python loop (CfmmrPlant._steps_python),
+    interleaved, best of `repeat`, and their ratio."""
+    print(f"{'terrain':10} {'C loop':>8} {'Python':>8}  C / Python   [us CPU per physics step]")
+    for terrain in terrains:
+        best = {True: math.inf, False: math.inf}
+        for _ in range(repeat):
+            for native in (True, False):
+                cpu, _, _ = run(terrain, seconds, n_segments, physics_rate, PlantModel(),
+                                native_loop=native, clock=time.process_time)
+                best[native] = min(best[native], cpu)
+        per = {k: v / (seconds * physics_rate) * 1e6 for k, v in best.items()}
+        print(f"{terrain:10} {per[True]:8.1f} {per[False]:8.1f}  {per[True] / per[False]:.3f}")
 
 
 def queries(repeat: int) -> None:
@@ -215,9 +237,15 @@ def main() -> None:
                     help="comma-separated axle counts (2..8): the default plant's cost against N instead")
     ap.add_argument("--queries", action="store_true",
                     help="time the state queries and the joint torques instead (us per call)")
+    ap.add_argument("--loops", action="store_true",
+                    help="CPU time of the physics steps' loop in C against the Python loop instead")
     args = ap.parse_args()
     if args.queries:
         queries(max(args.repeat, 3))
+        return
+    if args.loops:
+        loops([t.strip() for t in args.terrains.split(",") if t.strip() and t.strip() != "rough"], args.seconds,
+              args.repeat, args.n_segments, args.physics_rate)
         return
     if args.axles:
         axles = [int(a) for a in args.axles.split(",") if a.strip()]
