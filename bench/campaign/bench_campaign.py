@@ -4,9 +4,11 @@
         bytes per 60 s Table I trial (test 1): default recording (the metrics'
         signals) and --record all, beside the CSV of the same series, and the
         Parquet encodings considered (why byte-stream-split + zstd).
-    .venv/bin/python bench/campaign/bench_campaign.py sweep --trials 200 --stop-time 10 [--on pool]
-        a sweep of N trials on a Dask LocalCluster of 2 worker processes (or, with
-        --on pool, the campaign's process pool of 2 workers): wall time, per-trial
+    .venv/bin/python bench/campaign/bench_campaign.py sweep --trials 200 --stop-time 10 [--on pool|dask-cluster]
+        a sweep of N trials on a Dask LocalCluster of 2 worker processes that the
+        campaign starts (local:2; with --on dask-cluster, one started before the
+        clock, as a shared scheduler is; or, with --on pool, the campaign's process
+        pool of 2 workers): wall time, per-trial
         overhead beyond the stepping loop (scheduling, FMU load, writing,
         returning the files, the workers' start-up), and the time to print the
         sweep table from trials.csv; then the same table for 10,000 rows.
@@ -23,6 +25,7 @@ Run from the repository root (the FMUs are built into ./build/fmus).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import shutil
@@ -100,6 +103,10 @@ def storage(args) -> dict:
     return out
 
 
+ON_LABEL = {"dask": "Dask LocalCluster started by the campaign",
+            "dask-cluster": "Dask LocalCluster running before it", "pool": "process pool"}
+
+
 def sweep(args) -> dict:
     fmu = _fmu_dir()
     root = Path(tempfile.mkdtemp(prefix="cfmmr-bench-sweep-"))
@@ -110,14 +117,28 @@ def sweep(args) -> dict:
                         group=f"K.k1={v}", stop_time=args.stop_time)
                   for p, v in enumerate(k1) for k in range(per_point)][: args.trials]
         byte_compile()
-        t0 = time.perf_counter()
-        arrivals: list[float] = []
-        # as `cfmmr campaign` does: the pool's workers start before the campaign is planned
-        where = ({"dask_address": f"local:{args.workers}"} if args.on == "dask" else
-                 {"workers": args.workers, "pool": start_pool(min(args.workers, len(trials)))})
-        results = run_campaign(trials, root / "c", fmu_dir=fmu, quiet=True,
-                               on_result=lambda r: arrivals.append(time.perf_counter() - t0), **where)
-        wall = time.perf_counter() - t0
+        with contextlib.ExitStack() as stack:
+            if args.on == "dask-cluster":
+                # a cluster that is running before the campaign (a shared scheduler's
+                # case): its start-up is not the campaign's; the workers are new
+                from cfmmr.orchestrator.campaign_dask import LOCAL_WORKER_SETUP
+                from distributed import LocalCluster
+
+                cluster = stack.enter_context(LocalCluster(
+                    n_workers=args.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                    dashboard_address=":0", preload=[LOCAL_WORKER_SETUP]))
+            t0 = time.perf_counter()
+            arrivals: list[float] = []
+            if args.on == "pool":
+                # as `cfmmr campaign` does: the pool's workers start before the campaign is planned
+                where = {"workers": args.workers, "pool": start_pool(min(args.workers, len(trials)))}
+            elif args.on == "dask":
+                where = {"dask_address": f"local:{args.workers}"}
+            else:   # the same machine: the workers write the trial folders themselves
+                where = {"dask_address": cluster.scheduler_address, "dask_results": "shared"}
+            results = run_campaign(trials, root / "c", fmu_dir=fmu, quiet=True,
+                                   on_result=lambda r: arrivals.append(time.perf_counter() - t0), **where)
+            wall = time.perf_counter() - t0
         ok = [r for r in results if r["status"] == "ok"]
         step = [r["step_time"] for r in ok]
         trial_wall = [r["wall_time"] for r in ok]
@@ -150,7 +171,7 @@ def sweep(args) -> dict:
         }
         print(text)
         print(f"{out['trials']} trials of {args.stop_time:g} s on {args.workers} workers "
-              f"({'Dask LocalCluster' if args.on == 'dask' else 'process pool'}): wall {wall:.1f} s; "
+              f"({ON_LABEL[args.on]}): wall {wall:.1f} s; "
               f"per trial: stepping {out['mean_step_s']:.3f} s, whole trial in its worker "
               f"{out['mean_trial_wall_s']:.3f} s, worker time per trial {per_trial_slot:.3f} s -> overhead "
               f"{100 * out['overhead_fraction']:.1f} % of the stepping (in the worker "
@@ -281,8 +302,9 @@ def main() -> int:
     w.add_argument("--trials", type=int, default=200)
     w.add_argument("--stop-time", type=float, default=10.0)
     w.add_argument("--workers", type=int, default=2)
-    w.add_argument("--on", choices=("dask", "pool"), default="dask",
-                   help="a Dask LocalCluster (default) or the campaign's process pool")
+    w.add_argument("--on", choices=("dask", "dask-cluster", "pool"), default="dask",
+                   help="a Dask LocalCluster the campaign starts (local:N, default), one running "
+                        "before the campaign starts (dask-cluster), or the campaign's process pool")
     o = sub.add_parser("overhead")
     o.add_argument("--trials", type=int, default=5)
     o.add_argument("--stop-time", type=float, default=10.0)
