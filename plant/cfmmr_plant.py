@@ -535,13 +535,9 @@ class CfmmrPlant:
         contact = self._contact
         # the contact law's Python reference (contact.native False) keeps the Python loop
         if _native_steps is not None and self.native_loop and (contact is None or contact.native):
-            python_springs = self.model.springs == "python"
-            line = self._motor_line
-            wheels, frame = self._wheel_idx, self._frame_idx
-            _native_steps(n, _PB_CALLS, self._body, self._client,
-                          (wheels if line is not None else []) + (frame if python_springs else []),
-                          wheels + frame if python_springs else wheels, pb.TORQUE_CONTROL, pb.WORLD_FRAME, tau,
-                          self._k if python_springs else (), self._c if python_springs else (), line,
+            sensed, controlled, k, damp = self._step_joints()
+            _native_steps(n, _PB_CALLS, self._body, self._client, sensed, controlled, pb.TORQUE_CONTROL,
+                          pb.WORLD_FRAME, tau, k, damp, self._motor_line,
                           None if contact is None else contact.native_plan(), self._external)
         else:
             self._steps_python(n, tau)
@@ -549,22 +545,27 @@ class CfmmrPlant:
         self._outputs = self._measure() if self.n_axles == 2 else self._measure_chain()
         return dict(self._outputs)
 
+    def _step_joints(self) -> tuple[list[int], list[int], tuple, tuple]:
+        """(sensed, controlled, stiffness, damping) of a physics step: one
+        getJointStates of the wheels' rates (for the motor line) and the frame joints
+        (for the springs from Python); TORQUE_CONTROL of the wheels and those frame
+        joints, set at every step since stepSimulation clears it (pitfall 5)."""
+        wheels, frame = self._wheel_idx, self._frame_idx
+        python_springs = self.model.springs == "python"
+        sensed = (wheels if self._motor_line is not None else []) + (frame if python_springs else [])
+        controlled = wheels + frame if python_springs else wheels
+        k, damp = (self._k, self._c) if python_springs else ((), ())
+        return sensed, controlled, k, damp
+
     def _steps_python(self, n: int, tau: list[float]) -> None:
         """n physics steps with the wheel torques tau held: the reference of
         plant/_contact.c steps, which runs the same calls with the same values
         (tests/plant/test_plant_native_loop.py)."""
         c, body = self._client, self._body
-        wheels, frame = self._wheel_idx, self._frame_idx
-        python_springs = self.model.springs == "python"
-        # TORQUE_CONTROL is cleared after every stepSimulation (pitfall 5): set at every step.
-        controlled = wheels + frame if python_springs else wheels
-        k, damp = (self._k, self._c) if python_springs else ((), ())
+        sensed, controlled, k, damp = self._step_joints()
         external = list(self._external.items())
         contact = self._contact
         line = self._motor_line
-        # One getJointStates per physics step: the wheels' rates (for the motor line)
-        # and the frame joints (for the springs), positional arguments (cheaper).
-        sensed = (wheels if line is not None else []) + (frame if python_springs else [])
         states = ()
         forces_of = joint_torques
         for _ in range(n):
