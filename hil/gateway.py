@@ -71,7 +71,10 @@ class Gateway:
         self.counters = {"rx_frames": 0, "rx_unknown": 0, "rx_cap_hit": 0, "error_frames": 0,
                          "error_warnings": 0, "tx_frames": 0, "tx_errors": 0, "bus_restarts": 0}
         self._feedback_log: list | None = None    # (axis index, q, qd) per decode when recording
-        shared: dict[str, Any] = {}
+        # "rx_backlog": [True] while the last poll stopped at max_rx_per_cycle (frames still
+        # queued), so that a start-up check does not count an incomplete window
+        self._rx_backlog = [False]
+        shared: dict[str, Any] = {"rx_backlog": self._rx_backlog}
         self.profiles: list[DriveProfile] = []
         self.dispatch: dict[str, dict[int, Callable]] = {name: {} for name in self.buses}
         self._tx = {name: self._make_tx(name) for name in self.buses}
@@ -314,6 +317,7 @@ class Gateway:
         self._now = now
         cap = self.cfg.realtime.max_rx_per_cycle
         c = self.counters
+        capped = False
         for bname, bus, table, drain in self._rx:
             if drain is not None:
                 # The transport's bulk receive (hil/can_compat.py: SLCAN): every pending
@@ -326,6 +330,7 @@ class Gateway:
                 c["rx_unknown"] += unknown
                 if n >= cap:
                     c["rx_cap_hit"] += 1
+                    capped = True
                 c["rx_frames"] += n
                 continue
             n = 0
@@ -348,7 +353,9 @@ class Gateway:
                     handler(msg, now)
             else:
                 c["rx_cap_hit"] += 1
+                capped = True
             c["rx_frames"] += n
+        self._rx_backlog[0] = capped
         self._evaluate(now)
 
     def _on_error_frame(self, bname: str, msg: can.Message) -> None:

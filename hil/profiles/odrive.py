@@ -3,7 +3,9 @@
 Start-up, stepped from the loop:
 1. observe: Heartbeat and Encoder_Estimates must both arrive at their
    configured periods (encoder period 0 or heartbeat off is refused, F23; a
-   heartbeat rate about twice the expected one means two nodes share the id, F15);
+   heartbeat rate about twice the expected one means two nodes share the id, F15),
+   counted over the time that actually passed once the receive queue is drained,
+   with the heartbeats drained in one poll (a backlog) as one reception;
 2. watchdog check, once per gateway life: ``sdo`` reads enable_watchdog and
    watchdog_timeout through RxSdo/TxSdo; ``probe`` arms the axis at zero torque,
    withholds setpoints and expects WATCHDOG_TIMER_EXPIRED within 1.5 x the
@@ -137,6 +139,7 @@ class OdriveProfile(DriveProfile):
         if "odrive_codec" not in shared:
             shared["odrive_codec"] = oc.OdriveCodec()
         self.codec: oc.OdriveCodec = shared["odrive_codec"]
+        self._rx_backlog = shared.get("rx_backlog", [False])    # the gateway's: frames still queued
         n = axis.node_id
         self.node = n
         self._ids = {oc.frame_id(n, c) for c in (oc.HEARTBEAT, oc.GET_ERROR, oc.TX_SDO, oc.ENCODER_ESTIMATES, oc.GET_TORQUES)}
@@ -152,6 +155,7 @@ class OdriveProfile(DriveProfile):
         self.phase = "idle"
         self._t0 = 0.0
         self._hb0 = self._fb0 = 0
+        self._hb_receptions = self._rx0 = 0     # heartbeats received at distinct poll instants
         self._last_hb_state_time = -math.inf
 
     def rx_ids(self) -> set[int]:
@@ -177,6 +181,8 @@ class OdriveProfile(DriveProfile):
                 return
             err, state, proc, _flags = oc.HEARTBEAT_STRUCT.unpack_from(data)
             self.hb_axis_error, self.hb_axis_state, self.procedure_result = err, state, proc
+            if now != st.hb_time:          # a new reception instant (a drained backlog shares one)
+                self._hb_receptions += 1
             st.hb_time = now
             st.hb_count += 1
             st.drive_errors = err
@@ -233,6 +239,7 @@ class OdriveProfile(DriveProfile):
         self.phase = ("rates_send" if rates and not self.rates_set else "observe") if verify else "arm_send"
         self._t0 = now
         self._hb0, self._fb0 = self.state.hb_count, self.state.fb_count
+        self._rx0 = self._hb_receptions
         self.state.drive_ready = False
 
     def _observe_window(self) -> float:
@@ -267,22 +274,30 @@ class OdriveProfile(DriveProfile):
             return False
         if self.phase == "observe":
             window = self._observe_window()
-            if el < window:
+            if el < window or self._rx_backlog[0]:     # a window is judged on every frame it received
                 return False
+            # Rates over the time actually observed (el: a loop that stalled past the window
+            # has received el seconds of frames, not window seconds; judged once the queue is
+            # drained). A second node on the id
+            # doubles the heartbeats *received at distinct instants*; frames drained together
+            # in one poll (a backlog queued while the loop or the transport stalled) are one
+            # reception, however many they are (tests/hil/test_faults.py, F15).
             n_hb, n_fb = st.hb_count - self._hb0, st.fb_count - self._fb0
-            exp_hb = window / (o.expect_heartbeat_ms / 1000)
-            exp_fb = window / (o.expect_encoder_ms / 1000)
+            n_rx = self._hb_receptions - self._rx0
+            exp_hb = el / (o.expect_heartbeat_ms / 1000)
+            exp_fb = el / (o.expect_encoder_ms / 1000)
             if n_hb == 0:
-                self.fail(f"no Heartbeat in {window:.2f} s (heartbeat disabled, wrong node id or bitrate?)")
+                self.fail(f"no Heartbeat in {el:.2f} s (heartbeat disabled, wrong node id or bitrate?)")
             if n_fb == 0:
-                self.fail(f"no Encoder_Estimates in {window:.2f} s: encoder_msg_rate_ms is 0 or the encoder is off; "
+                self.fail(f"no Encoder_Estimates in {el:.2f} s: encoder_msg_rate_ms is 0 or the encoder is off; "
                           f"set it to {o.expect_encoder_ms:g} ms")
-            if n_hb > 1.6 * exp_hb + 1:
-                self.fail(f"{n_hb} heartbeats in {window:.2f} s, expected about {exp_hb:.0f}: two nodes share node id {self.node}")
+            if n_rx > 1.6 * exp_hb + 1:
+                self.fail(f"{n_hb} heartbeats in {el:.2f} s ({n_rx} polls received them), expected about "
+                          f"{exp_hb:.0f}: two nodes share node id {self.node}")
             if n_fb < 0.6 * exp_fb:
-                self.fail(f"Encoder_Estimates period about {1e3 * window / n_fb:.0f} ms, configured {o.expect_encoder_ms:g} ms")
+                self.fail(f"Encoder_Estimates period about {1e3 * el / n_fb:.0f} ms, configured {o.expect_encoder_ms:g} ms")
             if n_hb < 0.6 * exp_hb - 1:
-                self.fail(f"Heartbeat period about {1e3 * window / n_hb:.0f} ms, configured {o.expect_heartbeat_ms:g} ms")
+                self.fail(f"Heartbeat period about {1e3 * el / n_hb:.0f} ms, configured {o.expect_heartbeat_ms:g} ms")
             if self.watchdog_verified:
                 self.phase = "arm_send"
             elif o.watchdog_check == "sdo":

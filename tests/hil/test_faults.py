@@ -583,8 +583,49 @@ def test_f15_two_nodes_with_one_id_refused_at_start_up(harness):
     from cfmmr.hil.safety import StartupError
     h = harness("odrive", start=False)
     h.rig.add_odrive(h.cfg.axes[2], phase_s=0.05)        # a second drive answering as node 3
-    with pytest.raises(StartupError, match=r"wheel_rl .*\d+ heartbeats in 0.35 s, expected about \d: two nodes share node id 3"):
+    with pytest.raises(StartupError, match=r"wheel_rl .*\d+ heartbeats in 0.3\d s \(\d+ polls received them\), "
+                                           r"expected about \d: two nodes share node id 3"):
         h.start()
+
+
+def _observe_then_arm(h, before) -> None:
+    """configure, activate, run ``before(h)`` inside the heartbeat observe window, then
+    the start-up to ACTIVE (run_startup raises the StartupError of a refused check)."""
+    from cfmmr.hil.gateway import run_startup
+    with h.rig.serving():
+        h.gateway.configure()
+    h.gateway.activate()
+    h.step()
+    before(h)
+    run_startup(h.gateway, lambda: h.rig.advance(h.h))
+    assert h.gateway.mode == Mode.ACTIVE, h.gateway.startup_error
+
+
+def test_f15_a_loop_stalled_in_the_observe_window_is_not_a_second_node(harness):
+    """The loop stalls 1.2 s (3.4 windows) after the observation began: the drives go on
+    at their configured periods and the next polls drain 1.2 s of heartbeats. Those are
+    counted against the time that passed, not the nominal 0.35 s window (whose 1.6 x 3.5
+    + 1 = 6.6 they exceed: 13 heartbeats of each node)."""
+    h = harness("odrive", start=False)
+
+    def stall(h):
+        for _ in range(120):
+            h.step(send=False)
+    _observe_then_arm(h, stall)
+
+
+def test_f15_a_backlog_drained_in_one_poll_is_not_a_second_node(harness):
+    """Twelve heartbeats of node 1 queued in the transport (a backlog released at once)
+    arrive in one poll: one reception, not twelve; node 1 is not refused as two nodes."""
+    h = harness("odrive", start=False)
+    hb = oc.HEARTBEAT_STRUCT.pack(0, oc.AXIS_STATE_IDLE, 0, 0) + b"\x00"
+
+    def burst(h):
+        for _ in range(12):
+            h.faulty.inject_rx(can.Message(arbitration_id=oc.frame_id(1, oc.HEARTBEAT), data=hb, dlc=8,
+                                           is_extended_id=False))
+        h.step()
+    _observe_then_arm(h, burst)
 
 
 @pytest.mark.parametrize("delay, faults", [(0.015, False), (0.035, True)])
