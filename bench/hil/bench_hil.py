@@ -49,9 +49,10 @@ RT_MODES = {"off": "", "fifo": "sched_fifo_priority = 50\n", "affinity": "sched_
 loop pinned to CPU 1 only; both."""
 
 
-def gateway_file(rate: int, rt: str | bool, d: Path) -> Path:
+def gateway_file(rate: int, rt: str | bool, d: Path, spin_us: float | None = None) -> Path:
     """The example for ``rate`` with the monitors widened and the ``[realtime]`` settings
-    of ``rt`` (a key of RT_MODES; True/False: "on"/"off")."""
+    of ``rt`` (a key of RT_MODES; True/False: "on"/"off"); ``spin_us``: the
+    ``[realtime] spin_us`` instead of the example's."""
     rt = {True: "on", False: "off"}.get(rt, rt)
     text = (ROOT / "hil" / "examples" / f"{EXAMPLE[rate]}.toml").read_text()
     for old, new in WIDE.items():
@@ -60,7 +61,11 @@ def gateway_file(rate: int, rt: str | bool, d: Path) -> Path:
         text = text.replace(old, new)
     if RT_MODES[rt]:
         text = text.replace("sched_fifo_priority = 0 ", RT_MODES[rt])
-    p = d / f"gw-{rate}-{rt}.toml"
+    if spin_us is not None:
+        if "spin_us = 200\n" not in text:
+            raise SystemExit(f"'spin_us = 200' not in the {EXAMPLE[rate]} example")
+        text = text.replace("spin_us = 200\n", f"spin_us = {spin_us:g}\n")
+    p = d / f"gw-{rate}-{rt}-{spin_us}.toml"
     p.write_text(text)
     return p
 

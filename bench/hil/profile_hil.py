@@ -136,6 +136,7 @@ def main() -> int:
     ap.add_argument("--rate", type=int, default=100, choices=[100, 500, 1000])
     ap.add_argument("--cycles", type=int, default=3000)
     ap.add_argument("--rt", choices=["off", "fifo", "affinity", "on"], default="off")
+    ap.add_argument("--spin-us", type=float, default=None, help="[realtime] spin_us (default: the example's)")
     ap.add_argument("--cprofile", type=int, default=0, help="print cProfile's top N functions instead of spans")
     args = ap.parse_args()
     from cfmmr.hil.config import load_gateway_config
@@ -151,7 +152,7 @@ def main() -> int:
     def on_cycle(gw, k):
         spans.on = gw.mode == Mode.ACTIVE     # the run, not the start-up
     with tempfile.TemporaryDirectory() as d:
-        cfg = load_gateway_config(gateway_file(args.rate, args.rt, Path(d)))
+        cfg = load_gateway_config(gateway_file(args.rate, args.rt, Path(d), args.spin_us))
         scenario = load_scenario("builtin:default", overrides=[f"step_size={h!r}"], stop_time=args.cycles * h,
                                  build=True)
         if args.cprofile:
@@ -165,7 +166,7 @@ def main() -> int:
         else:
             res = run_hil(scenario, cfg, out_dir=Path(d) / "run", emulate=True, on_cycle=on_cycle)
     m = res.metrics
-    print(f"{args.rate} Hz rt {args.rt}: {m['cycles']} cycles, status {res.status}, overruns {m['overruns']}; "
+    print(f"{args.rate} Hz rt {args.rt} spin_us {args.spin_us}: {m['cycles']} cycles, status {res.status}, overruns {m['overruns']}; "
           f"run.json compute p50/p99/max {m['compute_s']['p50'] * 1e6:.0f} / {m['compute_s']['p99'] * 1e6:.0f} / "
           f"{m['compute_s']['max'] * 1e6:.0f} us")
     if not args.cprofile:
