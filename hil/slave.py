@@ -24,16 +24,26 @@ lives (an axis' state, a gateway list, a signal reader, the ground truth) in
 typed groups: ``pull`` is one loop per group, with no closure call per variable,
 and the ground truth is read once per cycle (a consistent snapshot of the rig
 process' shared array), not once per variable.
+
+``bind_native`` describes the same exchange for the master's loop in C
+(orchestrator/_hotloop.c): the gateway's push, do_step and pull as C function
+pointers (ctypes callbacks with the fmi2SetReal / fmi2DoStep / fmi2GetReal
+signatures) over the master's own buffers, so that one ``Master.step()`` is one
+call of the C loop for the five controller FMUs and the gateway between them
+(docs/hardware.md "The loop's cost"). A callback never lets an exception escape
+into C: it keeps it and returns fmi2Error, and the master raises it where the
+Python loop would (the same ``SlaveError``).
 """
 from __future__ import annotations
 
+import ctypes
 import math
 import re
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from ..orchestrator.slave import Slave, SlaveError, VariableInfo
+from ..orchestrator.slave import NATIVE_TYPES, NativeExchange, NativeTransfer, Slave, SlaveError, VariableInfo
 
 from .config import GatewayConfig, GatewayConfigError, PortBinding
 from .gateway import Gateway
@@ -217,6 +227,72 @@ class GatewaySlave(Slave):
 
         return push, pull
 
+    def bind_native(self, inputs: Sequence[str], in_buf: np.ndarray, outputs: Sequence[str],
+                    out_buf: np.ndarray) -> NativeExchange:
+        """`bind`'s push and pull and `do_step` as C callbacks for the master's C loop
+        (module docstring). The value arrays are the master's float64 buffers themselves
+        (``pos`` None: the C loop converts nothing), so push reads ``in_buf`` after the
+        C loop gathered it, and pull writes ``out_buf`` (the bus) in place."""
+        push, pull = self.bind(inputs, in_buf, outputs, out_buf)
+        caught: list[BaseException | None] = [None]
+        write = self.gateway.write
+
+        def guarded(fn: Callable[[], None]) -> int:
+            try:
+                fn()
+                return 0
+            except BaseException as e:   # KeyboardInterrupt too: never into C, raised by the master
+                caught[0] = e
+                return 3                 # fmi2Error
+
+        def c_push(_c: Any, _vr: Any, _n: int, _v: Any) -> int:
+            return guarded(push)
+
+        def c_pull(_c: Any, _vr: Any, _n: int, _v: Any) -> int:
+            return guarded(pull)
+
+        def c_step(_c: Any, t: float, h: float, _new: int) -> int:
+            self._time = t
+            return guarded(write)
+
+        def taken() -> BaseException:
+            e, caught[0] = caught[0], None
+            return e if e is not None else RuntimeError("a gateway callback failed without an exception")
+
+        def fail(what: str) -> Callable[[int], SlaveError]:
+            def make(_st: int) -> SlaveError:
+                e = taken()
+                if isinstance(e, SlaveError):
+                    return e
+                if not isinstance(e, Exception):
+                    raise e             # KeyboardInterrupt, SystemExit: as the Python loop lets them through
+                err = SlaveError(self.name, self._time, f"{what}: {type(e).__name__}: {e}")
+                err.__cause__ = e
+                return err
+            return make
+
+        def after_step(st: int, t: float, h: float) -> None:
+            if st > 1:
+                e = taken()
+                if isinstance(e, SlaveError) or not isinstance(e, Exception):
+                    raise e
+                raise SlaveError(self.name, t, f"do_step(t={t:.9g}, h={h:.9g}): {type(e).__name__}: {e}") from e
+
+        step_cb, push_cb, pull_cb = _STEP_FN(c_step), _XFER_FN(c_push), _XFER_FN(c_pull)
+        f64 = NATIVE_TYPES.index("Float64")
+
+        def transfer(call: str, cb: Any, buf: np.ndarray, f: Callable[[int], SlaveError]) -> NativeTransfer:
+            # a one-element array stands in for an empty buffer: the C loop wants a value array
+            arr = buf if len(buf) else np.zeros(1)
+            return NativeTransfer(call, _address(cb), False, 0, len(buf), int(arr.ctypes.data), len(buf), f64,
+                                  None, None, arr, False, (cb, arr), f)
+
+        sets = [transfer("push", push_cb, in_buf, fail("set inputs"))] if len(inputs) else []
+        gets = [transfer("pull", pull_cb, out_buf, fail("get outputs"))] if len(outputs) else []
+        self._native_keep = getattr(self, "_native_keep", []) + [step_cb, push_cb, pull_cb]
+        return NativeExchange(component=0, fmi3=False, do_step=_address(step_cb), out_args=None,
+                              after_step=after_step, sets=sets, gets=gets)
+
     def do_step(self, t: float, h: float) -> None:
         self._time = t
         self.gateway.write()
@@ -226,3 +302,13 @@ class GatewaySlave(Slave):
 
     def free(self) -> None:
         pass
+
+
+#: the C signatures of the callbacks bind_native hands the master's C loop (fmi2DoStep,
+#: fmi2SetReal / fmi2GetReal; pointers as void *, which the x86-64 and AArch64 ABIs pass alike)
+_STEP_FN = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+_XFER_FN = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
+
+
+def _address(cb: Any) -> int:
+    return int(ctypes.cast(cb, ctypes.c_void_p).value)

@@ -106,8 +106,8 @@ The loop in C
     (`_plan_for`, the one description both loops are built from), the same calls,
     the same bits. What needs Python (a failure, an FMU's end, a non-finite output, a
     halt) is handed back with the tick and the operation and finished by
-    `_native_event` / `_tick_done` exactly as the Python loop does; the shortened last
-    steps and `step()` run in Python. `loop` ("auto", "native", "python"; default the
+    `_native_event` / `_tick_done` exactly as the Python loop does; `step()` is one tick
+    of it, and the shortened last steps run in Python. `loop` ("auto", "native", "python"; default the
     environment variable CFMMR_MASTER_LOOP, else "auto") chooses; docs/architecture.md
     "The master's loop in C".
 
@@ -736,7 +736,8 @@ class Master:
         return self._pattern[j % self._period]
 
     def step(self) -> None:
-        """One base tick: every instance due at this tick steps (GS order or Jacobi)."""
+        """One base tick: every instance due at this tick steps (GS order or Jacobi); in
+        the C loop when it runs this system (`loop_used`), except the shortened last steps."""
         if not self._initialized:
             raise MasterError("Master.step() before initialize()")
         if self.terminated_by is not None and self._end_tick is not None and self.tick >= self._end_tick:
@@ -745,6 +746,10 @@ class Master:
             tb = self.terminated_by
             raise SlaveTerminated(tb["instance"], self.time, tb["time"], tb["message"])
         j = self.tick
+        if self._loop is not None and j < self._regular_end:
+            # the tick in the C loop (the HIL loop's cycle: one call for every instance)
+            self._run_native(j + 1, None, None, 1, None)
+            return
         if self._any_delay:
             self._held[:] = self.bus
         for op in self._ops(j):
