@@ -6,7 +6,11 @@ its own process, one rate, the [realtime] settings off or on) with
 (of it: the transport's receive, ``bus.recv`` or the bulk drain, and the decode
 into the axes' state), ``master.step()`` (of it: each instance's step and the
 publication of its outputs; the gateway's own step is ``gateway.write()``, of
-it the one write to the transport, ``flush``), and the recorder. Per part:
+it the one write to the transport, ``flush``; the gateway slave's push and pull of
+its inputs and outputs), and the recorder. On the master's C loop (the default
+where it is built; ``CFMMR_MASTER_LOOP=python`` for the Python loop) the
+per-instance spans of the FMUs are not there (C calls them), master.step is the
+one call of the C loop. Per part:
 p50 / p99 / max over the run's cycles, in microseconds (a part called several
 times in one cycle is summed per cycle). ``--cprofile N`` prints cProfile's top
 N functions by own time instead (cProfile slows every Python call, so its
@@ -111,6 +115,15 @@ def instrument(spans: Spans) -> None:
             self.dispatch[next(s.bus for s in cfg.signals)][r.frame_id] = r.on_frame
         self._rx = [(name, b, self.dispatch[name], getattr(b, "drain", None)) for name, b in self.buses.items()]
     G._build = build
+
+    from cfmmr.hil import slave as smod
+    S = smod.GatewaySlave
+    orig_bind = S.bind
+
+    def bind(self, *a, **kw):
+        push, pull = orig_bind(self, *a, **kw)
+        return timed(spans, "  gateway slave push", push), timed(spans, "  gateway slave pull", pull)
+    S.bind = bind
 
     M = mmod.Master
     M.step = timed(spans, "master.step", M.step)
