@@ -268,7 +268,7 @@ def run_hil(scenario: Any, cfg: GatewayConfig, *, out_dir: Path, emulate: bool =
         notes=notes + ["strain outputs held at their start values" if cfg.strain == "hold"
                        else "strain from [[signal]]"],
         extra={"gateway_config": cfg.source, "emulated": emulate, "lockstep": lockstep,
-               "gateway": {**gateway.status(), "rate_check": rates.to_dict()}, "loop": metrics.to_dict(),
+               "gateway": {**gateway.status(), "rate_check": rates.to_dict()}, "loop": {**metrics.to_dict(), "master_loop": master.loop_used},
                "realtime": {"sched_fifo": getattr(settings, "sched_fifo", None),
                             "affinity": getattr(settings, "affinity", None),
                             "gc": getattr(settings, "gc", None), "mlockall": getattr(settings, "mlockall", None),

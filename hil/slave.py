@@ -235,6 +235,7 @@ class GatewaySlave(Slave):
         C loop gathered it, and pull writes ``out_buf`` (the bus) in place."""
         push, pull = self.bind(inputs, in_buf, outputs, out_buf)
         caught: list[BaseException | None] = [None]
+        end = [self._time]               # the time the pulled outputs are published at (t + h)
         write = self.gateway.write
 
         def guarded(fn: Callable[[], None]) -> int:
@@ -246,6 +247,7 @@ class GatewaySlave(Slave):
                 return 3                 # fmi2Error
 
         def c_push(_c: Any, _vr: Any, _n: int, _v: Any) -> int:
+            start[0] = end[0]            # the step about to run starts where the last one ended
             return guarded(push)
 
         def c_pull(_c: Any, _vr: Any, _n: int, _v: Any) -> int:
@@ -253,20 +255,21 @@ class GatewaySlave(Slave):
 
         def c_step(_c: Any, t: float, h: float, _new: int) -> int:
             self._time = t
+            end[0] = t + h
             return guarded(write)
 
         def taken() -> BaseException:
             e, caught[0] = caught[0], None
             return e if e is not None else RuntimeError("a gateway callback failed without an exception")
 
-        def fail(what: str) -> Callable[[int], SlaveError]:
+        def fail(what: str, when: list[float]) -> Callable[[int], SlaveError]:
             def make(_st: int) -> SlaveError:
                 e = taken()
                 if isinstance(e, SlaveError):
                     return e
                 if not isinstance(e, Exception):
                     raise e             # KeyboardInterrupt, SystemExit: as the Python loop lets them through
-                err = SlaveError(self.name, self._time, f"{what}: {type(e).__name__}: {e}")
+                err = SlaveError(self.name, when[0], f"{what}: {type(e).__name__}: {e}")
                 err.__cause__ = e
                 return err
             return make
@@ -287,8 +290,9 @@ class GatewaySlave(Slave):
             return NativeTransfer(call, _address(cb), False, 0, len(buf), int(arr.ctypes.data), len(buf), f64,
                                   None, None, arr, False, (cb, arr), f)
 
-        sets = [transfer("push", push_cb, in_buf, fail("set inputs"))] if len(inputs) else []
-        gets = [transfer("pull", pull_cb, out_buf, fail("get outputs"))] if len(outputs) else []
+        start = [0.0]
+        sets = [transfer("push", push_cb, in_buf, fail("set inputs", start))] if len(inputs) else []
+        gets = [transfer("pull", pull_cb, out_buf, fail("get outputs", end))] if len(outputs) else []
         self._native_keep = getattr(self, "_native_keep", []) + [step_cb, push_cb, pull_cb]
         return NativeExchange(component=0, fmi3=False, do_step=_address(step_cb), out_args=None,
                               after_step=after_step, sets=sets, gets=gets)

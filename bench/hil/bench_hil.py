@@ -15,6 +15,7 @@ beside two CPU-bound processes (``--load 2``).
     .venv/bin/python bench/hil/bench_hil.py --rate 100 500 1000 --cycles 60000
     .venv/bin/python bench/hil/bench_hil.py --rate 100 --seconds 30 --rt off on --load 0 2 --json out.json
     .venv/bin/python bench/hil/bench_hil.py --rate 1000 --cycles 10000 --rt off fifo affinity on --load 0
+    .venv/bin/python bench/hil/bench_hil.py --rate 100 --cycles 3000 --rt on --load 0 --loop python auto --repeat 2
 
 The gateway's own monitors are widened for the measurement (lag and overrun-streak
 faults, feedback and heartbeat timeouts): a fault would end the run and the
@@ -70,16 +71,21 @@ def gateway_file(rate: int, rt: str | bool, d: Path, spin_us: float | None = Non
     return p
 
 
-def run(rate: int, cycles: int, rt: str, load: int) -> dict:
+def run(rate: int, cycles: int, rt: str, load: int, loop: str | None = None, spin_us: float | None = None) -> dict:
+    """One run; ``loop``: the master's stepping loop (CFMMR_MASTER_LOOP: "python" is the
+    loop before the gateway was C-bindable), ``spin_us``: the [realtime] spin_us."""
     from cfmmr.hil.config import load_gateway_config
     from cfmmr.hil.run import run_hil
     from cfmmr.orchestrator.scenario import load_scenario
 
     h = 1.0 / rate
+    saved = os.environ.get("CFMMR_MASTER_LOOP")
+    if loop is not None:
+        os.environ["CFMMR_MASTER_LOOP"] = loop
     burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(load)]
     try:
         with tempfile.TemporaryDirectory() as d:
-            cfg = load_gateway_config(gateway_file(rate, rt, Path(d)))
+            cfg = load_gateway_config(gateway_file(rate, rt, Path(d), spin_us))
             scenario = load_scenario("builtin:default", overrides=[f"step_size={h!r}"], stop_time=cycles * h,
                                      build=True)
             load0 = os.getloadavg()
@@ -91,15 +97,20 @@ def run(rate: int, cycles: int, rt: str, load: int) -> dict:
         for p in burners:
             p.kill()
             p.wait()
+        if saved is None:
+            os.environ.pop("CFMMR_MASTER_LOOP", None)
+        else:
+            os.environ["CFMMR_MASTER_LOOP"] = saved
     m = res.metrics
-    return {"rate_hz": rate, "rt": rt, "load_processes": load, "status": res.status, "message": res.message,
+    return {"rate_hz": rate, "rt": rt, "load_processes": load, "loop": loop or "auto", "spin_us": spin_us,
+            "loop_used": info["loop"].get("master_loop", "?"), "status": res.status, "message": res.message,
             "cycles": m["cycles"], "overruns": m["overruns"], "compute_overruns": m["compute_overruns"],
             "max_lag_s": m["max_lag_s"], "compute_s": m["compute_s"], "wake_lateness_s": m["wake_lateness_s"],
             "realtime": info["realtime"], "E": (res.summary or {}).get("E"), "wall_s": wall,
             "loadavg_before": load0, "loadavg_after": os.getloadavg()}
 
 
-HEADER = ("| rate | rt | load | cycles | compute p50 / p99 / max [us] | lateness p99 [us] | overruns (compute) "
+HEADER = ("| rate | rt | load | loop | spin_us | cycles | compute p50 / p99 / max [us] | lateness p99 [us] | overruns (compute) "
           "| max lag [ms] | in effect | loadavg before -> after | status |")
 
 
@@ -112,7 +123,9 @@ def fmt(r: dict) -> str:
                  + (f", cpus {','.join(map(str, cpus))}" if cpus is not None else "")
                  + (f", {eff['locked_kb'] / 1024:.0f} MiB locked" if eff.get("locked_kb") else ", nothing locked"))
     why = f": {r['message'][:100]}" if r["message"] else ""
-    return (f"| {r['rate_hz']} Hz | {r['rt']} | +{r['load_processes']} | {r['cycles']} "
+    spin = "example" if r.get("spin_us") is None else f"{r['spin_us']:g}"
+    return (f"| {r['rate_hz']} Hz | {r['rt']} | +{r['load_processes']} | {r.get('loop', 'auto')} ({r.get('loop_used', '?')}) | {spin} "
+            f"| {r['cycles']} "
             f"| {c['p50'] * 1e6:.0f} / {c['p99'] * 1e6:.0f} / {c['max'] * 1e6:.0f} | {w['p99'] * 1e6:.0f} "
             f"| {r['overruns']} ({r['compute_overruns']}) | {r['max_lag_s'] * 1e3:.1f} | {in_effect} "
             f"| {r['loadavg_before'][0]:.2f} -> {r['loadavg_after'][0]:.2f} | {r['status']}{why} |")
@@ -126,6 +139,11 @@ def main() -> int:
     ap.add_argument("--rt", nargs="+", choices=sorted(RT_MODES), default=["off", "on"],
                     help="[realtime] settings: off, fifo (SCHED_FIFO 50 + mlockall), affinity (CPU 1), on (both)")
     ap.add_argument("--load", type=int, nargs="+", default=[0, 2], help="CPU-bound processes beside the run")
+    ap.add_argument("--loop", nargs="+", choices=["auto", "python"], default=["auto"],
+                    help="the master's loop per run (auto: the C loop with the gateway's callbacks; python: "
+                         "the Python loop, as before the gateway was C-bindable); several alternate")
+    ap.add_argument("--spin-us", type=float, nargs="+", default=[None], help="[realtime] spin_us per run")
+    ap.add_argument("--repeat", type=int, default=1, help="repeat the alternation (before/after pairs)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     print(f"machine: {os.cpu_count()} CPUs, Python {sys.version.split()[0]}, loadavg {os.getloadavg()}; "
@@ -136,12 +154,15 @@ def main() -> int:
     for load in args.load:
         for rate in args.rate:
             for rt in args.rt:
-                cycles = round(args.seconds * rate) if args.seconds else args.cycles
-                r = run(rate, cycles, rt, load)
-                results.append(r)
-                print(fmt(r), flush=True)
-                if args.json:
-                    args.json.write_text(json.dumps(results, indent=2, default=str))
+                for _ in range(args.repeat):
+                    for spin in args.spin_us:
+                        for loop in args.loop:
+                            cycles = round(args.seconds * rate) if args.seconds else args.cycles
+                            r = run(rate, cycles, rt, load, loop, spin)
+                            results.append(r)
+                            print(fmt(r), flush=True)
+                            if args.json:
+                                args.json.write_text(json.dumps(results, indent=2, default=str))
     return 0
 
 
