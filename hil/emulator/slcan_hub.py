@@ -10,6 +10,12 @@ answers the adapter commands (``C``, ``O``, ``L``, ``Sn``, ``V``, ``N``) with ``
 turns ``t``/``T``/``r``/``R`` lines into frames on ``bus`` and frames from ``bus``
 into lines. One client at a time; a client that disconnects (e.g. SIGKILL) is
 simply dropped, the bus side keeps running.
+
+A frame from the bus that does not fit into the socket's buffer (a client that
+has not read for a while) is dropped and counted (``frames_dropped``), as a real
+adapter's receive FIFO overflows: the hub never queues seconds of frames behind a
+full socket and then releases them, stale, faster than their periods (a burst the
+gateway's start-up checks would read as drives sending too often).
 """
 from __future__ import annotations
 
@@ -68,6 +74,8 @@ class SlcanTcpHub:
         self._lock = threading.Lock()
         self.frames_in = 0
         self.frames_out = 0
+        self.frames_dropped = 0      # frames from the bus that did not fit into the client's socket
+        self._send_lock = threading.Lock()     # one whole line at a time from both threads
         self.disconnects = 0
         self._threads = [threading.Thread(target=self._accept_loop, daemon=True, name="slcan-accept"),
                          threading.Thread(target=self._bus_loop, daemon=True, name="slcan-bus")]
@@ -117,23 +125,39 @@ class SlcanTcpHub:
                 else:
                     self._write(b"\r")
 
-    def _write(self, data: bytes) -> None:
+    def _write(self, data: bytes, drop: bool = False) -> bool:
+        """Send one line whole; with ``drop``, not at all if the socket's buffer has no
+        room now (False). A line once begun is finished, so the stream never tears."""
         with self._lock:
             c = self._client
         if c is None:
-            return
-        try:
-            c.sendall(data)
-        except OSError:
-            pass
+            return False
+        with self._send_lock:
+            try:
+                if drop:
+                    # os.write on the descriptor, which a socket with a timeout keeps
+                    # non-blocking: socket.send would wait out the timeout first
+                    try:
+                        k = os.write(c.fileno(), data)
+                    except BlockingIOError:
+                        return False
+                    if k < len(data):
+                        c.sendall(data[k:])
+                else:
+                    c.sendall(data)
+            except OSError:
+                return False
+        return True
 
     def _bus_loop(self) -> None:
         while not self._stop.is_set():
             msg = self.bus.recv(0.05)
             if msg is None or msg.is_error_frame:
                 continue
-            self.frames_out += 1
-            self._write(encode_line(msg))
+            if self._write(encode_line(msg), drop=True):
+                self.frames_out += 1
+            elif self._client is not None:
+                self.frames_dropped += 1
 
     def close(self) -> None:
         self._stop.set()

@@ -171,3 +171,52 @@ def test_f24_gateway_sigkill_drives_disarm_on_their_watchdog(tmp_path):
         hub.close()
         rig_bus.shutdown()
         hub_bus.shutdown()
+
+
+def test_the_adapter_drops_what_a_client_that_does_not_read_has_no_room_for(tmp_path):
+    """A client that stops reading while 20 000 frames cross the bus: what does not fit
+    into its socket is dropped and counted (sent = forwarded + dropped), every line it
+    then reads is whole, and once it has read what was there, the next frame from the
+    bus is the next line: no backlog was queued behind the full socket to be released
+    later, stale and faster than its period (the burst the ODrive start-up check once
+    counted as a second node). The old hub blocked 0.1 s per frame on the full socket,
+    queuing the rest: 20 000 frames would have trailed for minutes."""
+    import socket
+
+    channel = f"drop-{os.getpid()}"
+    hub_bus = can.Bus(interface="virtual", channel=channel)
+    side = can.Bus(interface="virtual", channel=channel)
+    hub = SlcanTcpHub(hub_bus, unix_path=str(tmp_path / "d.sock"))
+    client = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    try:
+        client.connect(str(tmp_path / "d.sock"))
+        _wait(lambda: hub._client is not None, 10.0, "the hub to accept the client")
+        n = 20000
+        for i in range(n):
+            side.send(can.Message(arbitration_id=0x21, data=i.to_bytes(4, "little") + bytes(4), is_extended_id=False))
+        _wait(lambda: hub.frames_out + hub.frames_dropped == n, 60.0, "the hub to forward or drop every frame")
+        assert hub.frames_dropped > 0
+        client.settimeout(0.5)
+        data = b""
+        while True:                          # everything the socket held
+            try:
+                chunk = client.recv(65536)
+            except socket.timeout:
+                break
+            assert chunk
+            data += chunk
+        lines = data.split(b"\r")
+        assert lines[-1] == b""
+        got = [decode_line(x.decode()) for x in lines[:-1]]
+        assert len(got) == hub.frames_out and all(m is not None and m.arbitration_id == 0x21 for m in got)
+        seq = [int.from_bytes(bytes(m.data[:4]), "little") for m in got]
+        assert seq == sorted(seq) and seq[0] == 0     # in order, whole, the first ones (the socket's room)
+        side.send(can.Message(arbitration_id=0x22, data=bytes(8), is_extended_id=False))
+        client.settimeout(10.0)
+        nxt = client.recv(64)
+        assert decode_line(nxt.split(b"\r")[0].decode()).arbitration_id == 0x22
+    finally:
+        client.close()
+        hub.close()
+        hub_bus.shutdown()
+        side.shutdown()
