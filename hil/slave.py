@@ -43,7 +43,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from ..orchestrator.slave import NATIVE_TYPES, NativeExchange, NativeTransfer, Slave, SlaveError, VariableInfo
+from ..orchestrator.slave import (NATIVE_TYPES, NativeExchange, NativeTransfer, Slave, SlaveError, VariableInfo,
+                                  function_address)
 
 from .config import GatewayConfig, GatewayConfigError, PortBinding
 from .gateway import Gateway
@@ -247,8 +248,10 @@ class GatewaySlave(Slave):
                 return 3                 # fmi2Error
 
         def c_push(_c: Any, _vr: Any, _n: int, _v: Any) -> int:
-            start[0] = end[0]            # the step about to run starts where the last one ended
-            return guarded(push)
+            # a failure is the step's, as in the Python loop's one try around push and step:
+            # kept here, returned by c_step (which then does not write)
+            guarded(push)
+            return 0
 
         def c_pull(_c: Any, _vr: Any, _n: int, _v: Any) -> int:
             return guarded(pull)
@@ -256,23 +259,21 @@ class GatewaySlave(Slave):
         def c_step(_c: Any, t: float, h: float, _new: int) -> int:
             self._time = t
             end[0] = t + h
-            return guarded(write)
+            return 3 if caught[0] is not None else guarded(write)
 
         def taken() -> BaseException:
             e, caught[0] = caught[0], None
             return e if e is not None else RuntimeError("a gateway callback failed without an exception")
 
-        def fail(what: str, when: list[float]) -> Callable[[int], SlaveError]:
-            def make(_st: int) -> SlaveError:
-                e = taken()
-                if isinstance(e, SlaveError):
-                    return e
-                if not isinstance(e, Exception):
-                    raise e             # KeyboardInterrupt, SystemExit: as the Python loop lets them through
-                err = SlaveError(self.name, when[0], f"{what}: {type(e).__name__}: {e}")
-                err.__cause__ = e
-                return err
-            return make
+        def pull_failed(_st: int) -> SlaveError:
+            e = taken()
+            if isinstance(e, SlaveError):
+                return e
+            if not isinstance(e, Exception):
+                raise e                 # KeyboardInterrupt, SystemExit: as the Python loop lets them through
+            err = SlaveError(self.name, end[0], f"get outputs: {type(e).__name__}: {e}")
+            err.__cause__ = e
+            return err
 
         def after_step(st: int, t: float, h: float) -> None:
             if st > 1:
@@ -287,14 +288,14 @@ class GatewaySlave(Slave):
         def transfer(call: str, cb: Any, buf: np.ndarray, f: Callable[[int], SlaveError]) -> NativeTransfer:
             # a one-element array stands in for an empty buffer: the C loop wants a value array
             arr = buf if len(buf) else np.zeros(1)
-            return NativeTransfer(call, _address(cb), False, 0, len(buf), int(arr.ctypes.data), len(buf), f64,
-                                  None, None, arr, False, (cb, arr), f)
+            return NativeTransfer(call, function_address(cb), False, 0, len(buf), int(arr.ctypes.data), len(buf),
+                                  f64, None, None, arr, False, (cb, arr), f)
 
-        start = [0.0]
-        sets = [transfer("push", push_cb, in_buf, fail("set inputs", start))] if len(inputs) else []
-        gets = [transfer("pull", pull_cb, out_buf, fail("get outputs", end))] if len(outputs) else []
+        never = lambda _st: SlaveError(self.name, self._time, "set inputs: failed")  # noqa: E731 - c_push returns 0
+        sets = [transfer("push", push_cb, in_buf, never)] if len(inputs) else []
+        gets = [transfer("pull", pull_cb, out_buf, pull_failed)] if len(outputs) else []
         self._native_keep = getattr(self, "_native_keep", []) + [step_cb, push_cb, pull_cb]
-        return NativeExchange(component=0, fmi3=False, do_step=_address(step_cb), out_args=None,
+        return NativeExchange(component=0, fmi3=False, do_step=function_address(step_cb), out_args=None,
                               after_step=after_step, sets=sets, gets=gets)
 
     def do_step(self, t: float, h: float) -> None:
@@ -313,6 +314,3 @@ class GatewaySlave(Slave):
 _STEP_FN = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
 _XFER_FN = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
 
-
-def _address(cb: Any) -> int:
-    return int(ctypes.cast(cb, ctypes.c_void_p).value)

@@ -3,7 +3,7 @@
 - a lockstep emulated run records the same bits in every column on the master's C
   loop as on its Python loop (the Python loop is the reference: the same schedule,
   the same values; lockstep is deterministic), and run.json says which loop ran;
-- a failure inside the gateway's callbacks (its step, its pull of the outputs) is
+- a failure inside the gateway's callbacks (its push, step, pull of the outputs) is
   the same ``SlaveError``, with the same message, on both loops, and an exception
   that is not an Exception (KeyboardInterrupt) goes through as it does in Python.
 """
@@ -73,8 +73,9 @@ def _master(loop: str, tmp_path, name: str):
 
 
 def _failure(loop: str, where: str, exc: BaseException, tmp_path) -> tuple[str, BaseException]:
-    """The exception of the gateway's second step ("write") or of its pull of the outputs
-    after the second step ("pull"), raised by ``Master.step()``; and the loop that ran."""
+    """The exception of the gateway's second step ("write"), of its push of the torques
+    before it ("push") or of its pull of the outputs after it ("pull"), raised by
+    ``Master.step()``; and the loop that ran."""
     harness, slave, master = _master(loop, tmp_path, f"{loop}-{where}-{type(exc).__name__}")
     calls, fail_at = [0], [2 if where == "write" else None]
 
@@ -93,11 +94,11 @@ def _failure(loop: str, where: str, exc: BaseException, tmp_path) -> tuple[str, 
 
             def bind(*a):
                 push, pull = orig(*a)
-                return push, failing(pull)
+                return (failing(push), pull) if where == "push" else (push, failing(pull))
             slave.bind = bind
         master.initialize()
-        if where == "pull":
-            fail_at[0] = calls[0] + 2      # the pulls of initialize are the same on both loops
+        if where != "write":
+            fail_at[0] = calls[0] + 2      # the pushes / pulls of initialize are the same on both loops
         with pytest.raises(BaseException) as info:
             for _ in range(3):
                 master.step()
@@ -110,6 +111,7 @@ def _failure(loop: str, where: str, exc: BaseException, tmp_path) -> tuple[str, 
 
 @pytest.mark.parametrize("where, message", [
     ("write", "instance plant at t = 0.01 s: do_step(t=0.01, h=0.01): RuntimeError: the bus went away"),
+    ("push", "instance plant at t = 0.01 s: do_step(t=0.01, h=0.01): RuntimeError: the bus went away"),
     ("pull", "instance plant at t = 0.02 s: get outputs: RuntimeError: the bus went away")])
 def test_a_failing_gateway_callback_is_the_same_error_on_both_loops(where, message, tmp_path):
     from cfmmr.orchestrator.slave import SlaveError
@@ -120,7 +122,7 @@ def test_a_failing_gateway_callback_is_the_same_error_on_both_loops(where, messa
     assert str(e_py) == str(e_c) == message
 
 
-@pytest.mark.parametrize("where", ["write", "pull"])
+@pytest.mark.parametrize("where", ["write", "push", "pull"])
 def test_a_keyboard_interrupt_in_a_gateway_callback_goes_through_on_the_c_loop(where, tmp_path):
     exc = KeyboardInterrupt()
     used, e = _failure("auto", where, exc, tmp_path)
