@@ -234,6 +234,10 @@ def _build(ld: _Loader, data: Mapping[str, Any], file: str) -> GatewayConfig | N
         ld.err(("bus",), "no [bus.NAME] table", "e.g. [bus.main] interface = 'socketcan', channel = 'can0'")
 
     realtime = ld.table(RealtimeConfig, data.get("realtime", {}), ("realtime",))
+    pre = getattr(realtime, "prepoll_us", 0.0)
+    if not 0 <= pre < 1e6 * float(period_s):
+        ld.err(("realtime", "prepoll_us"), f"prepoll_us must be in [0, the period {1e6 * float(period_s):g} us), "
+               f"got {pre:g}", "e.g. a fifth of the period; 0 turns the early poll off")
     safety = ld.table(SafetyConfig, data.get("safety", {}), ("safety",))
     classes = _profiles()
     sections = {c.section: c for c in classes.values() if c.section}

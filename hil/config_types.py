@@ -31,6 +31,9 @@ class RealtimeConfig:
     """Loop pacing and overrun policy (docs/hil-can.md 5.5, 5.6, 8.2 step 9)."""
 
     spin_us: float = 200.0
+    #: wake this long before each deadline and drain RX then (poll), so that the cycle
+    #: at the deadline decodes only what arrived since; 0: off (hil/loop.py)
+    prepoll_us: float = 0.0
     sched_fifo_priority: int = 0
     cpu_affinity: tuple[int, ...] = ()
     gc: str = "freeze_and_disable"

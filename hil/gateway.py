@@ -315,6 +315,19 @@ class Gateway:
         """Drain RX (capped per bus), decode, evaluate health; outputs are then current."""
         now = self.clock.now()
         self._now = now
+        self._receive(now)
+        self._evaluate(now)
+
+    def prepoll(self) -> None:
+        """Drain RX and decode, without the health evaluation (the early poll before a
+        deadline, hil/loop.py): the cycle's ``poll`` evaluates once, at the deadline,
+        over everything received, so that a flag a frame raised (a jump, a refused
+        reading) still marks the cycle's feedback invalid."""
+        now = self.clock.now()
+        self._now = now
+        self._receive(now)
+
+    def _receive(self, now: float) -> None:
         cap = self.cfg.realtime.max_rx_per_cycle
         c = self.counters
         capped = False
@@ -356,7 +369,6 @@ class Gateway:
                 capped = True
             c["rx_frames"] += n
         self._rx_backlog[0] = capped
-        self._evaluate(now)
 
     def _on_error_frame(self, bname: str, msg: can.Message) -> None:
         self.counters["error_frames"] += 1

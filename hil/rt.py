@@ -118,6 +118,7 @@ class LoopMetrics:
         self.compute = Histogram()
         self.period = Histogram()
         self.feedback_age = Histogram()
+        self.prepoll = Histogram()     # the early poll before the deadline ([realtime] prepoll_us)
         self.cycles = 0
         self.overruns = 0            # cycle ended after the next deadline (docs/hil-can.md 5.6)
         self.compute_overruns = 0    # the cycle's own compute exceeded the period
@@ -133,7 +134,7 @@ class LoopMetrics:
                 "max_overrun_streak": self.max_overrun_streak, "max_lag_s": self.max_lag,
                 "rebases": self.rebases, "wake_lateness_s": self.lateness.summary(),
                 "compute_s": self.compute.summary(), "period_s": self.period.summary(),
-                "feedback_age_s": self.feedback_age.summary()}
+                "feedback_age_s": self.feedback_age.summary(), "prepoll_s": self.prepoll.summary()}
 
 
 class Pacer:

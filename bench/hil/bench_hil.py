@@ -50,10 +50,11 @@ RT_MODES = {"off": "", "fifo": "sched_fifo_priority = 50\n", "affinity": "sched_
 loop pinned to CPU 1 only; both."""
 
 
-def gateway_file(rate: int, rt: str | bool, d: Path, spin_us: float | None = None) -> Path:
+def gateway_file(rate: int, rt: str | bool, d: Path, spin_us: float | None = None,
+                 prepoll_us: float | None = None) -> Path:
     """The example for ``rate`` with the monitors widened and the ``[realtime]`` settings
-    of ``rt`` (a key of RT_MODES; True/False: "on"/"off"); ``spin_us``: the
-    ``[realtime] spin_us`` instead of the example's."""
+    of ``rt`` (a key of RT_MODES; True/False: "on"/"off"); ``spin_us``, ``prepoll_us``:
+    those ``[realtime]`` keys instead of the example's."""
     rt = {True: "on", False: "off"}.get(rt, rt)
     text = (ROOT / "hil" / "examples" / f"{EXAMPLE[rate]}.toml").read_text()
     for old, new in WIDE.items():
@@ -62,18 +63,20 @@ def gateway_file(rate: int, rt: str | bool, d: Path, spin_us: float | None = Non
         text = text.replace(old, new)
     if RT_MODES[rt]:
         text = text.replace("sched_fifo_priority = 0 ", RT_MODES[rt])
-    if spin_us is not None:
+    if spin_us is not None or prepoll_us is not None:
         if "spin_us = 200\n" not in text:
             raise SystemExit(f"'spin_us = 200' not in the {EXAMPLE[rate]} example")
-        text = text.replace("spin_us = 200\n", f"spin_us = {spin_us:g}\n")
-    p = d / f"gw-{rate}-{rt}-{spin_us}.toml"
+        text = text.replace("spin_us = 200\n", f"spin_us = {200 if spin_us is None else spin_us:g}\n"
+                            + ("" if prepoll_us is None else f"prepoll_us = {prepoll_us:g}\n"))
+    p = d / f"gw-{rate}-{rt}-{spin_us}-{prepoll_us}.toml"
     p.write_text(text)
     return p
 
 
-def run(rate: int, cycles: int, rt: str, load: int, loop: str | None = None, spin_us: float | None = None) -> dict:
+def run(rate: int, cycles: int, rt: str, load: int, loop: str | None = None, spin_us: float | None = None,
+        prepoll_us: float | None = None) -> dict:
     """One run; ``loop``: the master's stepping loop (CFMMR_MASTER_LOOP: "python" is the
-    loop before the gateway was C-bindable), ``spin_us``: the [realtime] spin_us."""
+    loop before the gateway was C-bindable), ``spin_us``, ``prepoll_us``: those [realtime] keys."""
     from cfmmr.hil.config import load_gateway_config
     from cfmmr.hil.run import run_hil
     from cfmmr.orchestrator.scenario import load_scenario
@@ -85,7 +88,7 @@ def run(rate: int, cycles: int, rt: str, load: int, loop: str | None = None, spi
     burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(load)]
     try:
         with tempfile.TemporaryDirectory() as d:
-            cfg = load_gateway_config(gateway_file(rate, rt, Path(d), spin_us))
+            cfg = load_gateway_config(gateway_file(rate, rt, Path(d), spin_us, prepoll_us))
             scenario = load_scenario("builtin:default", overrides=[f"step_size={h!r}"], stop_time=cycles * h,
                                      build=True)
             load0 = os.getloadavg()
@@ -103,6 +106,7 @@ def run(rate: int, cycles: int, rt: str, load: int, loop: str | None = None, spi
             os.environ["CFMMR_MASTER_LOOP"] = saved
     m = res.metrics
     return {"rate_hz": rate, "rt": rt, "load_processes": load, "loop": loop or "auto", "spin_us": spin_us,
+            "prepoll_us": prepoll_us, "prepoll_s": m["prepoll_s"],
             "loop_used": info["loop"].get("master_loop", "?"), "status": res.status, "message": res.message,
             "cycles": m["cycles"], "overruns": m["overruns"], "compute_overruns": m["compute_overruns"],
             "max_lag_s": m["max_lag_s"], "compute_s": m["compute_s"], "wake_lateness_s": m["wake_lateness_s"],
@@ -110,7 +114,7 @@ def run(rate: int, cycles: int, rt: str, load: int, loop: str | None = None, spi
             "loadavg_before": load0, "loadavg_after": os.getloadavg()}
 
 
-HEADER = ("| rate | rt | load | loop | spin_us | cycles | compute p50 / p99 / max [us] | lateness p99 [us] | overruns (compute) "
+HEADER = ("| rate | rt | load | loop | spin_us | prepoll_us (its p50 / p99 [us]) | cycles | compute p50 / p99 / max [us] | lateness p99 [us] | overruns (compute) "
           "| max lag [ms] | in effect | loadavg before -> after | status |")
 
 
@@ -124,7 +128,11 @@ def fmt(r: dict) -> str:
                  + (f", {eff['locked_kb'] / 1024:.0f} MiB locked" if eff.get("locked_kb") else ", nothing locked"))
     why = f": {r['message'][:100]}" if r["message"] else ""
     spin = "example" if r.get("spin_us") is None else f"{r['spin_us']:g}"
-    return (f"| {r['rate_hz']} Hz | {r['rt']} | +{r['load_processes']} | {r.get('loop', 'auto')} ({r.get('loop_used', '?')}) | {spin} "
+    pre = r.get("prepoll_us") or 0
+    pp = r.get("prepoll_s") or {}
+    pre_txt = f"{pre:g} ({pp['p50'] * 1e6:.0f} / {pp['p99'] * 1e6:.0f})" if pre and pp.get("count") else f"{pre:g}"
+    return (f"| {r['rate_hz']} Hz | {r['rt']} | +{r['load_processes']} | {r.get('loop', 'auto')} ({r.get('loop_used', '?')}) "
+            f"| {spin} | {pre_txt} "
             f"| {r['cycles']} "
             f"| {c['p50'] * 1e6:.0f} / {c['p99'] * 1e6:.0f} / {c['max'] * 1e6:.0f} | {w['p99'] * 1e6:.0f} "
             f"| {r['overruns']} ({r['compute_overruns']}) | {r['max_lag_s'] * 1e3:.1f} | {in_effect} "
@@ -143,6 +151,8 @@ def main() -> int:
                     help="the master's loop per run (auto: the C loop with the gateway's callbacks; python: "
                          "the Python loop, as before the gateway was C-bindable); several alternate")
     ap.add_argument("--spin-us", type=float, nargs="+", default=[None], help="[realtime] spin_us per run")
+    ap.add_argument("--prepoll-us", type=float, nargs="+", default=[None],
+                    help="[realtime] prepoll_us per run (the early poll before each deadline; 0: off)")
     ap.add_argument("--repeat", type=int, default=1, help="repeat the alternation (before/after pairs)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
@@ -156,13 +166,14 @@ def main() -> int:
             for rt in args.rt:
                 for _ in range(args.repeat):
                     for spin in args.spin_us:
-                        for loop in args.loop:
-                            cycles = round(args.seconds * rate) if args.seconds else args.cycles
-                            r = run(rate, cycles, rt, load, loop, spin)
-                            results.append(r)
-                            print(fmt(r), flush=True)
-                            if args.json:
-                                args.json.write_text(json.dumps(results, indent=2, default=str))
+                        for pre in args.prepoll_us:
+                            for loop in args.loop:
+                                cycles = round(args.seconds * rate) if args.seconds else args.cycles
+                                r = run(rate, cycles, rt, load, loop, spin, pre)
+                                results.append(r)
+                                print(fmt(r), flush=True)
+                                if args.json:
+                                    args.json.write_text(json.dumps(results, indent=2, default=str))
     return 0
 
 

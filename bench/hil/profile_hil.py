@@ -94,6 +94,7 @@ def instrument(spans: Spans) -> None:
 
     G = gwmod.Gateway
     G.poll = timed(spans, "gateway.poll", G.poll)
+    G.prepoll = timed(spans, "(gateway.prepoll, before the deadline)", G.prepoll)
     G._evaluate = timed(spans, "  poll: health (_evaluate)", G._evaluate)
     G.write = timed(spans, "  gateway.write", G.write)
     G._flush = timed(spans, "    write: flush (one transport write)", G._flush)
@@ -150,6 +151,7 @@ def main() -> int:
     ap.add_argument("--cycles", type=int, default=3000)
     ap.add_argument("--rt", choices=["off", "fifo", "affinity", "on"], default="off")
     ap.add_argument("--spin-us", type=float, default=None, help="[realtime] spin_us (default: the example's)")
+    ap.add_argument("--prepoll-us", type=float, default=None, help="[realtime] prepoll_us (default: off)")
     ap.add_argument("--cprofile", type=int, default=0, help="print cProfile's top N functions instead of spans")
     args = ap.parse_args()
     from cfmmr.hil.config import load_gateway_config
@@ -165,7 +167,7 @@ def main() -> int:
     def on_cycle(gw, k):
         spans.on = gw.mode == Mode.ACTIVE     # the run, not the start-up
     with tempfile.TemporaryDirectory() as d:
-        cfg = load_gateway_config(gateway_file(args.rate, args.rt, Path(d), args.spin_us))
+        cfg = load_gateway_config(gateway_file(args.rate, args.rt, Path(d), args.spin_us, args.prepoll_us))
         scenario = load_scenario("builtin:default", overrides=[f"step_size={h!r}"], stop_time=args.cycles * h,
                                  build=True)
         if args.cprofile:
@@ -179,7 +181,7 @@ def main() -> int:
         else:
             res = run_hil(scenario, cfg, out_dir=Path(d) / "run", emulate=True, on_cycle=on_cycle)
     m = res.metrics
-    print(f"{args.rate} Hz rt {args.rt} spin_us {args.spin_us}: {m['cycles']} cycles, status {res.status}, overruns {m['overruns']}; "
+    print(f"{args.rate} Hz rt {args.rt} spin_us {args.spin_us} prepoll_us {args.prepoll_us}: {m['cycles']} cycles, status {res.status}, overruns {m['overruns']}; "
           f"run.json compute p50/p99/max {m['compute_s']['p50'] * 1e6:.0f} / {m['compute_s']['p99'] * 1e6:.0f} / "
           f"{m['compute_s']['max'] * 1e6:.0f} us")
     if not args.cprofile:

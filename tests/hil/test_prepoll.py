@@ -1,0 +1,83 @@
+"""``[realtime] prepoll_us``: the early poll before each deadline (hil/loop.py).
+
+- out of [0, period) it is refused with the file, line and key;
+- the early poll drains and decodes but does not evaluate health, so a reading that
+  jumped (decoded early) still marks the cycle's feedback invalid at the deadline;
+- on a real clock every cycle with time before its deadline polls early (the
+  ``prepoll_s`` histogram counts them), and the run stays ACTIVE; on the lockstep
+  (manual) clock it is off, so lockstep runs are unchanged.
+"""
+from __future__ import annotations
+
+import can
+import pytest
+
+from cfmmr.hil import odrive_codec as oc
+from cfmmr.hil.loop import CycleRunner
+from cfmmr.hil.safety import Mode
+
+TAU = [0.2, 0.2, -0.2, 0.2]
+
+
+def test_prepoll_us_of_a_period_or_more_is_refused_with_its_line(make_cfg):
+    from cfmmr.hil.config import GatewayConfigError
+    from tests.hil.conftest import config_text
+    replace = {"spin_us = 200\n": "spin_us = 200\nprepoll_us = 10000\n"}
+    line = config_text("odrive", replace).splitlines().index("prepoll_us = 10000") + 1
+    with pytest.raises(GatewayConfigError) as info:
+        make_cfg("odrive", replace)
+    assert f".toml:{line}: realtime.prepoll_us: prepoll_us must be in [0, the period 10000 us), got 10000" \
+        in str(info.value)
+
+
+def test_a_jump_decoded_by_the_early_poll_still_invalidates_the_cycle(harness):
+    h = harness("odrive")
+    gw = h.gateway
+    for _ in range(5):
+        h.step(TAU)
+    assert gw.valid[0]
+    q_turns = gw.profiles[0].state.q / gw.profiles[0]._k_pos
+    jumped = oc.ENCODER_STRUCT.pack(q_turns + 50.0, 0.0)      # 50 turns in one period: a reboot's jump
+    h.faulty.inject_rx(can.Message(arbitration_id=oc.frame_id(1, oc.ENCODER_ESTIMATES), data=jumped, dlc=8,
+                                   is_extended_id=False))
+    gw.prepoll()
+    assert gw.profiles[0].state.jump          # decoded, not yet evaluated
+    gw.poll()
+    assert not gw.valid[0] and gw.valid[1]
+
+
+def test_the_loop_polls_early_on_a_real_clock_and_not_in_lockstep(make_cfg, harness):
+    from cfmmr.hil.emulator.harness import Harness
+    from cfmmr.hil.emulator.plant import WheelPlant
+    lock = harness("odrive", {"spin_us = 200\n": "spin_us = 200\nprepoll_us = 2000\n"})
+    runner = CycleRunner(lock.gateway, lambda: (lock.gateway.tau_cmd.__setitem__(slice(None), TAU), False)[1],
+                         lambda: lock.rig.advance(lock.h))
+    runner.start()
+    for _ in range(10):
+        runner.cycle()
+    assert runner.metrics.prepoll.count == 0 and runner.metrics.cycles == 10
+
+    # real time, monitors widened as in test_faults' wall-clock test (a loaded machine's delays)
+    wd = 0.4
+    cfg = make_cfg("odrive", {"spin_us = 200\n": "spin_us = 200\nprepoll_us = 3000\n",
+                              "odrive.watchdog_timeout_s = 0.1": f"odrive.watchdog_timeout_s = {wd}",
+                              "feedback_timeout_s = 0.03": f"feedback_timeout_s = {wd / 2}",
+                              "heartbeat_timeout_s = 0.3": f"heartbeat_timeout_s = {wd}",
+                              "lag_fault_s = 0.02": f"lag_fault_s = {wd / 2}",
+                              "max_consecutive_overruns = 3": "max_consecutive_overruns = 20"})
+    h = Harness(cfg, WheelPlant(), lockstep=False, tick_s=0.002)
+    h.rig.start()
+    try:
+        h.start()
+        gw = h.gateway
+        runner = CycleRunner(gw, lambda: (gw.tau_cmd.__setitem__(slice(None), TAU), False)[1])
+        runner.start()
+        for _ in range(30):
+            runner.cycle()
+        m = runner.metrics
+        assert gw.mode == Mode.ACTIVE and not gw.faults
+        # every cycle that started with more than 3 ms to its deadline polled early: the
+        # first (it starts at its deadline) and a cycle after an overrun do not
+        assert 30 - 1 - 2 * m.overruns <= m.prepoll.count <= 29
+    finally:
+        h.close()
