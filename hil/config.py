@@ -11,6 +11,7 @@ period_s = 0.01                 # loop period; must equal the scenario's step si
 
 [realtime]                      # loop (docs/hil-can.md 5.6, 8.2)
 spin_us = 200
+prepoll_us = 0                  # > 0: drain RX this long before each deadline (docs/hardware.md)
 [bus.main]                      # handed verbatim to the interface class (never can.rc)
 interface = "socketcan"
 channel = "can0"

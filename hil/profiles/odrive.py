@@ -156,6 +156,7 @@ class OdriveProfile(DriveProfile):
         self._t0 = 0.0
         self._hb0 = self._fb0 = 0
         self._hb_receptions = self._rx0 = 0     # heartbeats received at distinct poll instants
+        self._capped_since = math.inf           # first of the polls in a row that stopped at the cap
         self._last_hb_state_time = -math.inf
 
     def rx_ids(self) -> set[int]:
@@ -274,11 +275,16 @@ class OdriveProfile(DriveProfile):
             return False
         if self.phase == "observe":
             window = self._observe_window()
-            if el < window or self._rx_backlog[0]:     # a window is judged on every frame it received
+            # a window is judged on every frame it received: not while polls stop at the
+            # cap, for up to one window of such polls (a flood that never ends is judged as it is)
+            if not self._rx_backlog[0]:
+                self._capped_since = math.inf
+            elif self._capped_since == math.inf:
+                self._capped_since = now
+            if el < window or (self._rx_backlog[0] and now - self._capped_since < window):
                 return False
             # Rates over the time actually observed (el: a loop that stalled past the window
-            # has received el seconds of frames, not window seconds; judged once the queue is
-            # drained). A second node on the id
+            # has received el seconds of frames, not window seconds). A second node on the id
             # doubles the heartbeats *received at distinct instants*; frames drained together
             # in one poll (a backlog queued while the loop or the transport stalled) are one
             # reception, however many they are (tests/hil/test_faults.py, F15).
