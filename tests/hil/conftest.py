@@ -148,3 +148,39 @@ def drive_one_setpoint(cfg, channel: str, feedback_id: int, q: float = 0.5, tau_
     finally:
         device.shutdown()
         gw_bus.shutdown()
+
+
+#: a wall-clock run's monitors (loop lag, overruns, staleness, heartbeat, the drives'
+#: watchdog), widened to WALL_WD: far above a loaded machine's scheduling delays
+WALL_WD = 0.4
+
+
+def wall_clock_replacements(wd: float = WALL_WD, h: float = 0.01) -> dict[str, str]:
+    """config_text replacements that widen the example's monitors to ``wd``."""
+    return {"odrive.watchdog_timeout_s = 0.1": f"odrive.watchdog_timeout_s = {wd}",
+            "feedback_timeout_s = 0.03": f"feedback_timeout_s = {wd / 2}",
+            "heartbeat_timeout_s = 0.3": f"heartbeat_timeout_s = {wd}",
+            "lag_fault_s = 0.02": f"lag_fault_s = {wd / 2}",
+            "max_consecutive_overruns = 3": f"max_consecutive_overruns = {round(wd / 2 / h)}"}
+
+
+def run_wall_clock(cfg, torques, cycles: int):
+    """Start an emulated rig on the monotonic clock (2 ms ticks: half the CPU of 1 ms),
+    arm, and run ``cycles`` cycles of hil.loop.CycleRunner at constant ``torques``;
+    returns (gateway, runner) after the rig has stopped."""
+    from cfmmr.hil.emulator.harness import Harness
+    from cfmmr.hil.emulator.plant import WheelPlant
+    from cfmmr.hil.loop import CycleRunner
+
+    h = Harness(cfg, WheelPlant(), lockstep=False, tick_s=0.002)
+    h.rig.start()
+    try:
+        h.start()
+        gw = h.gateway
+        runner = CycleRunner(gw, lambda: (gw.tau_cmd.__setitem__(slice(None), torques), False)[1])
+        runner.start()
+        for _ in range(cycles):
+            runner.cycle()
+        return gw, runner
+    finally:
+        h.close()

@@ -545,29 +545,13 @@ def test_f25_wall_clock_loop_paces_on_the_monotonic_clock(make_cfg, monkeypatch)
     drives' watchdog) are set to WD = 0.4 s and the period is checked to H/2: still
     about 10^6 below what a jump does, and far above a loaded machine's scheduling
     delays. The emulator ticks every 2 ms (half the CPU of the default 1 ms)."""
-    from cfmmr.hil.emulator.harness import Harness
-    from cfmmr.hil.emulator.plant import WheelPlant
-    wd = 0.4
-    cfg = make_cfg("odrive", {"odrive.watchdog_timeout_s = 0.1": f"odrive.watchdog_timeout_s = {wd}",
-                              "feedback_timeout_s = 0.03": f"feedback_timeout_s = {wd / 2}",
-                              "heartbeat_timeout_s = 0.3": f"heartbeat_timeout_s = {wd}",
-                              "lag_fault_s = 0.02": f"lag_fault_s = {wd / 2}",
-                              "max_consecutive_overruns = 3": f"max_consecutive_overruns = {round(wd / 2 / H)}"})
-    h = Harness(cfg, WheelPlant(), lockstep=False, tick_s=0.002)
+    from tests.hil.conftest import run_wall_clock, wall_clock_replacements
+    cfg = make_cfg("odrive", wall_clock_replacements())
     real = time.time
     monkeypatch.setattr(time, "time", lambda: real() - 3600.0 if int(real() * 20) % 2 else real() + 3600.0)
-    h.rig.start()
-    try:
-        h.start()
-        gw = h.gateway
-        runner = CycleRunner(gw, lambda: (gw.tau_cmd.__setitem__(slice(None), TAU), False)[1])
-        runner.start()
-        for _ in range(30):
-            runner.cycle()
-        assert gw.mode == Mode.ACTIVE and not gw.faults
-        assert runner.metrics.period.summary()["p50"] == pytest.approx(H, abs=H / 2)
-    finally:
-        h.close()
+    gw, runner = run_wall_clock(cfg, TAU, 30)
+    assert gw.mode == Mode.ACTIVE and not gw.faults
+    assert runner.metrics.period.summary()["p50"] == pytest.approx(H, abs=H / 2)
 
 
 # ------------------------------------------------------------- F9, F15, F17, F18, F22

@@ -47,8 +47,6 @@ def test_a_jump_decoded_by_the_early_poll_still_invalidates_the_cycle(harness):
 
 
 def test_the_loop_polls_early_on_a_real_clock_and_not_in_lockstep(make_cfg, harness):
-    from cfmmr.hil.emulator.harness import Harness
-    from cfmmr.hil.emulator.plant import WheelPlant
     lock = harness("odrive", {"spin_us = 200\n": "spin_us = 200\nprepoll_us = 2000\n"})
     runner = CycleRunner(lock.gateway, lambda: (lock.gateway.tau_cmd.__setitem__(slice(None), TAU), False)[1],
                          lambda: lock.rig.advance(lock.h))
@@ -57,27 +55,12 @@ def test_the_loop_polls_early_on_a_real_clock_and_not_in_lockstep(make_cfg, harn
         runner.cycle()
     assert runner.metrics.prepoll.count == 0 and runner.metrics.cycles == 10
 
-    # real time, monitors widened as in test_faults' wall-clock test (a loaded machine's delays)
-    wd = 0.4
-    cfg = make_cfg("odrive", {"spin_us = 200\n": "spin_us = 200\nprepoll_us = 3000\n",
-                              "odrive.watchdog_timeout_s = 0.1": f"odrive.watchdog_timeout_s = {wd}",
-                              "feedback_timeout_s = 0.03": f"feedback_timeout_s = {wd / 2}",
-                              "heartbeat_timeout_s = 0.3": f"heartbeat_timeout_s = {wd}",
-                              "lag_fault_s = 0.02": f"lag_fault_s = {wd / 2}",
-                              "max_consecutive_overruns = 3": "max_consecutive_overruns = 20"})
-    h = Harness(cfg, WheelPlant(), lockstep=False, tick_s=0.002)
-    h.rig.start()
-    try:
-        h.start()
-        gw = h.gateway
-        runner = CycleRunner(gw, lambda: (gw.tau_cmd.__setitem__(slice(None), TAU), False)[1])
-        runner.start()
-        for _ in range(30):
-            runner.cycle()
-        m = runner.metrics
-        assert gw.mode == Mode.ACTIVE and not gw.faults
-        # every cycle that started with more than 3 ms to its deadline polled early: the
-        # first (it starts at its deadline) and a cycle after an overrun do not
-        assert 30 - 1 - 2 * m.overruns <= m.prepoll.count <= 29
-    finally:
-        h.close()
+    # real time, the monitors widened for a loaded machine (tests/hil/conftest.py)
+    from tests.hil.conftest import run_wall_clock, wall_clock_replacements
+    cfg = make_cfg("odrive", {"spin_us = 200\n": "spin_us = 200\nprepoll_us = 3000\n", **wall_clock_replacements()})
+    gw, runner = run_wall_clock(cfg, TAU, 30)
+    m = runner.metrics
+    assert gw.mode == Mode.ACTIVE and not gw.faults
+    # every cycle that started with more than 3 ms to its deadline polled early: the
+    # first (it starts at its deadline) and a cycle after an overrun do not
+    assert 30 - 1 - 2 * m.overruns <= m.prepoll.count <= 29
