@@ -6,7 +6,11 @@ its own process, one rate, the [realtime] settings off or on) with
 (of it: the transport's receive, ``bus.recv`` or the bulk drain, and the decode
 into the axes' state), ``master.step()`` (of it: each instance's step and the
 publication of its outputs; the gateway's own step is ``gateway.write()``, of
-it the one write to the transport, ``flush``), and the recorder. Per part:
+it the one write to the transport, ``flush``; the gateway slave's push and pull of
+its inputs and outputs), and the recorder. On the master's C loop (the default
+where it is built; ``CFMMR_MASTER_LOOP=python`` for the Python loop) the
+per-instance spans of the FMUs are not there (C calls them), master.step is the
+one call of the C loop. Per part:
 p50 / p99 / max over the run's cycles, in microseconds (a part called several
 times in one cycle is summed per cycle). ``--cprofile N`` prints cProfile's top
 N functions by own time instead (cProfile slows every Python call, so its
@@ -90,6 +94,7 @@ def instrument(spans: Spans) -> None:
 
     G = gwmod.Gateway
     G.poll = timed(spans, "gateway.poll", G.poll)
+    G.prepoll = timed(spans, "(gateway.prepoll, before the deadline)", G.prepoll)
     G._evaluate = timed(spans, "  poll: health (_evaluate)", G._evaluate)
     G.write = timed(spans, "  gateway.write", G.write)
     G._flush = timed(spans, "    write: flush (one transport write)", G._flush)
@@ -111,6 +116,15 @@ def instrument(spans: Spans) -> None:
             self.dispatch[next(s.bus for s in cfg.signals)][r.frame_id] = r.on_frame
         self._rx = [(name, b, self.dispatch[name], getattr(b, "drain", None)) for name, b in self.buses.items()]
     G._build = build
+
+    from cfmmr.hil import slave as smod
+    S = smod.GatewaySlave
+    orig_bind = S.bind
+
+    def bind(self, *a, **kw):
+        push, pull = orig_bind(self, *a, **kw)
+        return timed(spans, "  gateway slave push", push), timed(spans, "  gateway slave pull", pull)
+    S.bind = bind
 
     M = mmod.Master
     M.step = timed(spans, "master.step", M.step)
@@ -136,6 +150,8 @@ def main() -> int:
     ap.add_argument("--rate", type=int, default=100, choices=[100, 500, 1000])
     ap.add_argument("--cycles", type=int, default=3000)
     ap.add_argument("--rt", choices=["off", "fifo", "affinity", "on"], default="off")
+    ap.add_argument("--spin-us", type=float, default=None, help="[realtime] spin_us (default: the example's)")
+    ap.add_argument("--prepoll-us", type=float, default=None, help="[realtime] prepoll_us (default: off)")
     ap.add_argument("--cprofile", type=int, default=0, help="print cProfile's top N functions instead of spans")
     args = ap.parse_args()
     from cfmmr.hil.config import load_gateway_config
@@ -151,7 +167,7 @@ def main() -> int:
     def on_cycle(gw, k):
         spans.on = gw.mode == Mode.ACTIVE     # the run, not the start-up
     with tempfile.TemporaryDirectory() as d:
-        cfg = load_gateway_config(gateway_file(args.rate, args.rt, Path(d)))
+        cfg = load_gateway_config(gateway_file(args.rate, args.rt, Path(d), args.spin_us, args.prepoll_us))
         scenario = load_scenario("builtin:default", overrides=[f"step_size={h!r}"], stop_time=args.cycles * h,
                                  build=True)
         if args.cprofile:
@@ -165,7 +181,7 @@ def main() -> int:
         else:
             res = run_hil(scenario, cfg, out_dir=Path(d) / "run", emulate=True, on_cycle=on_cycle)
     m = res.metrics
-    print(f"{args.rate} Hz rt {args.rt}: {m['cycles']} cycles, status {res.status}, overruns {m['overruns']}; "
+    print(f"{args.rate} Hz rt {args.rt} spin_us {args.spin_us} prepoll_us {args.prepoll_us}: {m['cycles']} cycles, status {res.status}, overruns {m['overruns']}; "
           f"run.json compute p50/p99/max {m['compute_s']['p50'] * 1e6:.0f} / {m['compute_s']['p99'] * 1e6:.0f} / "
           f"{m['compute_s']['max'] * 1e6:.0f} us")
     if not args.cprofile:

@@ -545,29 +545,13 @@ def test_f25_wall_clock_loop_paces_on_the_monotonic_clock(make_cfg, monkeypatch)
     drives' watchdog) are set to WD = 0.4 s and the period is checked to H/2: still
     about 10^6 below what a jump does, and far above a loaded machine's scheduling
     delays. The emulator ticks every 2 ms (half the CPU of the default 1 ms)."""
-    from cfmmr.hil.emulator.harness import Harness
-    from cfmmr.hil.emulator.plant import WheelPlant
-    wd = 0.4
-    cfg = make_cfg("odrive", {"odrive.watchdog_timeout_s = 0.1": f"odrive.watchdog_timeout_s = {wd}",
-                              "feedback_timeout_s = 0.03": f"feedback_timeout_s = {wd / 2}",
-                              "heartbeat_timeout_s = 0.3": f"heartbeat_timeout_s = {wd}",
-                              "lag_fault_s = 0.02": f"lag_fault_s = {wd / 2}",
-                              "max_consecutive_overruns = 3": f"max_consecutive_overruns = {round(wd / 2 / H)}"})
-    h = Harness(cfg, WheelPlant(), lockstep=False, tick_s=0.002)
+    from tests.hil.conftest import run_wall_clock, wall_clock_replacements
+    cfg = make_cfg("odrive", wall_clock_replacements())
     real = time.time
     monkeypatch.setattr(time, "time", lambda: real() - 3600.0 if int(real() * 20) % 2 else real() + 3600.0)
-    h.rig.start()
-    try:
-        h.start()
-        gw = h.gateway
-        runner = CycleRunner(gw, lambda: (gw.tau_cmd.__setitem__(slice(None), TAU), False)[1])
-        runner.start()
-        for _ in range(30):
-            runner.cycle()
-        assert gw.mode == Mode.ACTIVE and not gw.faults
-        assert runner.metrics.period.summary()["p50"] == pytest.approx(H, abs=H / 2)
-    finally:
-        h.close()
+    gw, runner = run_wall_clock(cfg, TAU, 30)
+    assert gw.mode == Mode.ACTIVE and not gw.faults
+    assert runner.metrics.period.summary()["p50"] == pytest.approx(H, abs=H / 2)
 
 
 # ------------------------------------------------------------- F9, F15, F17, F18, F22
@@ -583,8 +567,49 @@ def test_f15_two_nodes_with_one_id_refused_at_start_up(harness):
     from cfmmr.hil.safety import StartupError
     h = harness("odrive", start=False)
     h.rig.add_odrive(h.cfg.axes[2], phase_s=0.05)        # a second drive answering as node 3
-    with pytest.raises(StartupError, match=r"wheel_rl .*\d+ heartbeats in 0.35 s, expected about \d: two nodes share node id 3"):
+    with pytest.raises(StartupError, match=r"wheel_rl .*\d+ heartbeats in 0.3\d s \(\d+ polls received them\), "
+                                           r"expected about \d: two nodes share node id 3"):
         h.start()
+
+
+def _observe_then_arm(h, before) -> None:
+    """configure, activate, run ``before(h)`` inside the heartbeat observe window, then
+    the start-up to ACTIVE (run_startup raises the StartupError of a refused check)."""
+    from cfmmr.hil.gateway import run_startup
+    with h.rig.serving():
+        h.gateway.configure()
+    h.gateway.activate()
+    h.step()
+    before(h)
+    run_startup(h.gateway, lambda: h.rig.advance(h.h))
+    assert h.gateway.mode == Mode.ACTIVE, h.gateway.startup_error
+
+
+def test_f15_a_loop_stalled_in_the_observe_window_is_not_a_second_node(harness):
+    """The loop stalls 1.2 s (3.4 windows) after the observation began: the drives go on
+    at their configured periods and the next polls drain 1.2 s of heartbeats. Those are
+    counted against the time that passed, not the nominal 0.35 s window (whose 1.6 x 3.5
+    + 1 = 6.6 they exceed: 13 heartbeats of each node)."""
+    h = harness("odrive", start=False)
+
+    def stall(h):
+        for _ in range(120):
+            h.step(send=False)
+    _observe_then_arm(h, stall)
+
+
+def test_f15_a_backlog_drained_in_one_poll_is_not_a_second_node(harness):
+    """Twelve heartbeats of node 1 queued in the transport (a backlog released at once)
+    arrive in one poll: one reception, not twelve; node 1 is not refused as two nodes."""
+    h = harness("odrive", start=False)
+    hb = oc.HEARTBEAT_STRUCT.pack(0, oc.AXIS_STATE_IDLE, 0, 0) + b"\x00"
+
+    def burst(h):
+        for _ in range(12):
+            h.faulty.inject_rx(can.Message(arbitration_id=oc.frame_id(1, oc.HEARTBEAT), data=hb, dlc=8,
+                                           is_extended_id=False))
+        h.step()
+    _observe_then_arm(h, burst)
 
 
 @pytest.mark.parametrize("delay, faults", [(0.015, False), (0.035, True)])
