@@ -748,6 +748,33 @@ static int check_outputs(const CfmmrFusionOutputs *o, char *err, size_t nerr)
     return cfmmr_check_results(names, vals, 18, err, nerr);
 }
 
+/* zeta, the neighbour's pose at the other end of a segment in this axle's frame, and
+ * R_zeta = strain covariance + R_model (sensor_fusion.py _segment_measurement). */
+static void segment_measurement(const double mv[3], int own_is_front, const double z[3],
+                                const double scov[6], double zeta[3], double Rz[6])
+{
+    double R[6];
+    int i;
+    R[0] = scov[0] + mv[0]; R[1] = scov[1]; R[2] = scov[2];
+    R[3] = scov[3] + mv[1]; R[4] = scov[4]; R[5] = scov[5] + mv[2];
+    if (own_is_front) {
+        for (i = 0; i < 3; ++i) zeta[i] = z[i];
+        for (i = 0; i < 6; ++i) Rz[i] = R[i];
+    } else {
+        invert_pose(z, R, zeta, Rz);
+    }
+}
+
+void cfmmr_fusion_anchor_(CfmmrFusionEkf *ekf, const double mv[3], int own_is_front,
+                          const double z[3], const double scov[6], const double xn[3],
+                          const double Pn[6])
+{
+    double zeta[3], Rz[6], b[3], Pb[6];
+    segment_measurement(mv, own_is_front, z, scov, zeta, Rz);
+    compose(xn, Pn, zeta, Rz, b, Pb);
+    ekf_set_pose(ekf, b, Pb);
+}
+
 /* Tier 2 with the neighbour at the other end of one segment (sensor_fusion.py
  * _fuse_segment): z, scov the segment's z_RPS of t_{k-1} and its strain covariance,
  * this axle the segment's front end when own_is_front, xj, Pn the neighbour's
@@ -757,16 +784,9 @@ int cfmmr_fusion_fuse_segment_(CfmmrFusionEkf *ekf, const CfmmrFusionParams *p,
                                const double scov[6], const double xj[3], const double Pn[6],
                                double *omega, char *err, size_t nerr)
 {
-    double R[6], zeta[3], Rz[6], a[3], Pa[6], b[3], Pb[6];
-    int rc, i;
-    R[0] = scov[0] + mv[0]; R[1] = scov[1]; R[2] = scov[2];
-    R[3] = scov[3] + mv[1]; R[4] = scov[4]; R[5] = scov[5] + mv[2];
-    if (own_is_front) {
-        for (i = 0; i < 3; ++i) zeta[i] = z[i];
-        for (i = 0; i < 6; ++i) Rz[i] = R[i];
-    } else {
-        invert_pose(z, R, zeta, Rz);
-    }
+    double zeta[3], Rz[6], a[3], Pa[6], b[3], Pb[6];
+    int rc;
+    segment_measurement(mv, own_is_front, z, scov, zeta, Rz);
     a[0] = ekf->x[0]; a[1] = ekf->x[1]; a[2] = ekf->x[2];
     ekf_pose_covariance(ekf, Pa);
     *omega = 1.0;

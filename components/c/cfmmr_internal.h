@@ -91,6 +91,12 @@ int cfmmr_fusion_fuse_segment_(CfmmrFusionEkf *ekf, const CfmmrFusionParams *p,
                                const double mv[3], int own_is_front, const double z[3],
                                const double scov[6], const double xj[3], const double Pn[6],
                                double *omega, char *err, size_t nerr);
+/* An inner axle anchored on a neighbour (naxle.py _anchored_pose): pose x_n (+) zeta
+ * and covariance J_1 P_n J_1^T + J_2 R_zeta J_2^T into the EKF (zeta as in
+ * fuse_segment_, own_is_front: this axle is the segment's front end). */
+void cfmmr_fusion_anchor_(CfmmrFusionEkf *ekf, const double mv[3], int own_is_front,
+                          const double z[3], const double scov[6], const double xn[3],
+                          const double Pn[6]);
 int cfmmr_fusion_ekf_step_(CfmmrFusionEkf *ekf, const CfmmrFusionParams *p,
                            const CfmmrFusionConstants *c, double dt, double theta_left,
                            double theta_right, char *err, size_t nerr);

@@ -127,23 +127,6 @@ static int check_inputs(const CfmmrNaxleFusionInputs *in, int role, int g, char 
     return CFMMR_OK;
 }
 
-/* An inner axle's pose at t_{k-1} anchored on the neighbour of `side` (naxle.py
- * _anchored_pose): x_n (+) zeta, zeta this axle's pose in the neighbour's frame, the
- * rear segment's z_RPS or the inverse of the front segment's (cfmmr_fusion.c's
- * invert_pose and compose, poses only). */
-static void anchored_pose(const double xn[3], const double z[3], int side, double pose[3])
-{
-    double zx = z[0], zy = z[1], zp = z[2], c, s;
-    if (side == FRONT) {
-        c = cos(z[2]); s = sin(z[2]);
-        zx = -(c * z[0] + s * z[1]); zy = s * z[0] - c * z[1]; zp = -z[2];
-    }
-    c = cos(xn[2]); s = sin(xn[2]);
-    pose[0] = xn[0] + c * zx - s * zy;
-    pose[1] = xn[1] + s * zx + c * zy;
-    pose[2] = cfmmr_wrap_angle(xn[2] + zp);
-}
-
 int cfmmr_naxle_fusion_step(CfmmrNaxleFusionState *s, const CfmmrNaxleFusionParams *p,
                             const CfmmrNaxleFusionInputs *in, double dt,
                             CfmmrNaxleFusionOutputs *out, char *err, size_t nerr)
@@ -177,7 +160,9 @@ int cfmmr_naxle_fusion_step(CfmmrNaxleFusionState *s, const CfmmrNaxleFusionPara
         /* an inner axle: anchored on the rear neighbour, else the front one (naxle.py) */
         for (side = REAR; p->role == CFMMR_ROLE_INNER && side >= FRONT; --side)
             if (cfmmr_fusion_sym3_is_pd_(Pn[side])) {
-                anchored_pose(xn[side], t.rps_prev[side], side, t.ekf.x);
+                cfmmr_fusion_anchor_(&t.ekf, t.c.rps_model_variance, side == REAR,
+                                     t.rps_prev[side], t.rps_prev_cov[side], xn[side],
+                                     Pn[side]);
                 omega[side] = 0.0;
                 break;
             }

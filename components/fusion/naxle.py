@@ -54,7 +54,7 @@ from ..checks import check_dt, check_results, checked_inputs
 from ..angles import wrap_angle
 from ..parameters import DEFAULT, Parameters
 from ..roles import check_role, neighbour_sides, two_axle_index
-from .ci import compose, invert_pose, sym3_is_pd
+from .ci import Pose, Sym3, compose, sym3_is_pd
 from .sensor_fusion import NEIGHBOUR_INPUTS, SensorFusion
 
 __all__ = ["NaxleSensorFusion", "EKF_OUTPUTS", "SEGMENT_OUTPUTS"]
@@ -66,7 +66,6 @@ EKF_OUTPUTS: tuple[str, ...] = ("x_s", "y_s", "phi_s", "v_s", "omega_s", "ekf_x"
 #: per neighbour side: that segment's z_RPS and the CI weight with that neighbour
 SEGMENT_OUTPUTS: tuple[str, ...] = ("rps_x", "rps_y", "rps_phi", "ci_omega")
 _NEIGHBOUR = tuple(name[len("n_"):] for name in NEIGHBOUR_INPUTS)     # x, y, phi, P11 ..
-_NO_COV = (0.0,) * 6       # compose/invert_pose's covariance argument where only the pose is used
 
 
 class NaxleSensorFusion(SensorFusion):
@@ -140,15 +139,17 @@ class NaxleSensorFusion(SensorFusion):
                 return side
         return None
 
-    def _anchored_pose(self, side: str, cur: Mapping[str, float]) -> tuple[float, float, float]:
-        """x_n (+) zeta at t_{k-1}: the neighbour's EKF pose composed with this axle's
-        pose in the neighbour's frame, the rear segment's z_RPS or the inverse of the
-        front segment's."""
+    def _anchored_pose(self, side: str, cur: Mapping[str, float]) -> tuple[Pose, Sym3]:
+        """x_n (+) zeta at t_{k-1} and its covariance: the neighbour's EKF pose composed
+        with this axle's pose in the neighbour's frame (the rear segment's z_RPS or the
+        inverse of the front segment's), P = J_1 P_n J_1^T + J_2 R_zeta J_2^T
+        (first order; docs/naxle.md 7)."""
         assert self._rps_prev is not None
-        z = self._rps_prev[side][0]
-        zeta = z if side == "rear" else invert_pose(z, _NO_COV)[0]
+        z, scov = self._rps_prev[side]
+        zeta, Rz = self._segment_measurement(z, scov, side == "rear")
         names = self.neighbour_names[side]
-        return compose((cur[names[0]], cur[names[1]], cur[names[2]]), _NO_COV, zeta, _NO_COV)[0]
+        return compose((cur[names[0]], cur[names[1]], cur[names[2]]),
+                       tuple(cur[n] for n in names[3:]), zeta, Rz)  # type: ignore[arg-type]
 
     def step(self, dt: float, inputs: Mapping[str, float] | None = None) -> dict[str, float]:
         """Advance one sample (module docstring). Raises ValueError naming the input
@@ -165,7 +166,7 @@ class NaxleSensorFusion(SensorFusion):
             if self.cooperative and self._rps_prev is not None and self.role == "inner":
                 side = self._anchor_side(cur)
                 if side is not None:
-                    self.ekf.set_pose(self._anchored_pose(side, cur))
+                    self.ekf.set_pose(*self._anchored_pose(side, cur))
                     omega[side] = 0.0
             elif self.cooperative and self._rps_prev is not None:
                 for side in self.sides:

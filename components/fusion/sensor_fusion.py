@@ -57,7 +57,7 @@ from ..angles import wrap_angle
 from ..checks import boolean, check_dt, check_results, checked_inputs, finite as _finite, \
     integer as _int, positive as _positive
 from .ci import compose, covariance_intersection, invert_pose, kalman_share, \
-    relative_pose, sym3_is_pd
+    relative_pose, sym3_is_pd, Pose, Sym3
 from .ekf import OdometryEKF
 from .rps import RelativePositionSensor
 
@@ -264,6 +264,17 @@ class SensorFusion:
         return self._fuse_segment(z, scov, self.axle == 1, (cur["n_x"], cur["n_y"], cur["n_phi"]),
                                   Pn)
 
+    def _segment_measurement(self, z: Sequence[float], scov: Sequence[float],
+                             own_is_front: bool) -> tuple[Pose, Sym3]:
+        """zeta, the pose of this axle's neighbour at the other end of the segment in
+        this axle's frame, and its covariance R_zeta = strain covariance + R_model
+        (6.3): z_RPS when this axle is the segment's front end, (-)z_RPS otherwise."""
+        mv = self.rps_model_variance
+        R = (scov[0] + mv[0], scov[1], scov[2], scov[3] + mv[1], scov[4], scov[5] + mv[2])
+        if own_is_front:
+            return (z[0], z[1], z[2]), R
+        return invert_pose(z, R)  # type: ignore[arg-type]
+
     def _fuse_segment(self, z: Sequence[float], scov: Sequence[float], own_is_front: bool,
                       xj: tuple[float, float, float], Pn: tuple[float, ...]) -> float:
         """Tier 2 with the neighbour at the other end of one segment: z, scov its
@@ -271,12 +282,7 @@ class SensorFusion:
         and strain covariance, this axle the segment's front end when
         ``own_is_front``, xj, Pn the neighbour's estimate. Moves the EKF pose (and,
         in the absolute form, its covariance); returns omega*."""
-        mv = self.rps_model_variance
-        R = (scov[0] + mv[0], scov[1], scov[2], scov[3] + mv[1], scov[4], scov[5] + mv[2])
-        if own_is_front:
-            zeta, Rz = z, R
-        else:
-            zeta, Rz = invert_pose(z, R)  # type: ignore[arg-type]
+        zeta, Rz = self._segment_measurement(z, scov, own_is_front)
         st = self.ekf.state
         a = (st[0], st[1], st[2])
         Pa = self.ekf.pose_covariance

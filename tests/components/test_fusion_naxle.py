@@ -122,18 +122,72 @@ def _pose_before_the_ekf_step(core: NaxleSensorFusion, inputs: dict) -> tuple[np
 def test_inner_axle_anchors_on_its_rear_neighbour_as_se2_matrices_give() -> None:
     """The inner axle's pose at t_{k-1} is the rear neighbour's composed with the
     rear segment's z_RPS (this axle in the rear neighbour's frame), computed here
-    with 3 x 3 homogeneous matrices: x_rear T(z_rear); its EKF covariance is kept;
-    ci_omega is 0 towards the rear (the RPS only) and 1 towards the front (not fused)."""
+    with 3 x 3 homogeneous matrices: x_rear T(z_rear); ci_omega is 0 towards the
+    rear (the RPS only) and 1 towards the front (not fused)."""
     sens = dataclasses.replace(DEFAULT.sensing, strain_noise=0.0)
     params = dataclasses.replace(DEFAULT, sensing=sens)
     rng = np.random.default_rng(72)
     for _ in range(20):
         core, inputs, zf, zr, front, rear = _inner_case(rng, params)
-        P_before = core.ekf.pose_covariance
         pose, P, out = _pose_before_the_ekf_step(core, inputs)
         assert pose == pytest.approx(_pose(_se2(rear) @ _se2(zr), pose[2]), abs=1e-12)
-        assert P == P_before
         assert (out["rear_ci_omega"], out["front_ci_omega"]) == (0.0, 1.0)
+
+
+def _monte_carlo_composition(rng: np.random.Generator, x: np.ndarray, Px: np.ndarray,
+                             z: np.ndarray, Rz: np.ndarray, invert: bool,
+                             n: int = 200_000) -> np.ndarray:
+    """Covariance of the pose x T(z) (invert: x T(z)^-1) over n draws of
+    x ~ N(x, Px), z ~ N(z, Rz), composed as 3 x 3 homogeneous matrices (no Jacobian)."""
+    xs = rng.multivariate_normal(x, Px, n)
+    zs = rng.multivariate_normal(z, Rz, n)
+
+    def se2(q):
+        c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
+        T = np.zeros((len(q), 3, 3))
+        T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = c, -s, s, c
+        T[:, 0, 2], T[:, 1, 2], T[:, 2, 2] = q[:, 0], q[:, 1], 1.0
+        return T
+
+    Tz = se2(zs)
+    T = se2(xs) @ (np.linalg.inv(Tz) if invert else Tz)
+    mean = _pose(_se2(x) @ (np.linalg.inv(_se2(z)) if invert else _se2(z)))
+    phi = np.arctan2(T[:, 1, 0], T[:, 0, 0])
+    phi = mean[2] + np.remainder(phi - mean[2] + np.pi, 2 * np.pi) - np.pi
+    return np.cov(np.stack([T[:, 0, 2], T[:, 1, 2], phi]))
+
+
+def test_inner_axle_reports_the_covariance_of_its_composed_pose_as_a_monte_carlo_gives() -> None:
+    """The inner axle's pose covariance at t_{k-1} is that of the composed pose
+    x_rear T(z_rear) (docs/naxle.md 7), not its own EKF's: a Monte Carlo of the
+    composition of 3 x 3 homogeneous matrices, the rear neighbour's pose drawn from
+    its covariance and z_RPS from R_zeta = strain covariance + R_model (strain
+    noise 0 here, so R_model = diag(rps_model_sigma^2)), gives it within 2 % of
+    each element's scale. Without a rear estimate, the same for the front one's
+    pose composed with the inverse of the front segment's z_RPS, x_front T(z_front)^-1.
+    The heading variance is the neighbour's plus R_model's, so it exceeds both."""
+    sens = dataclasses.replace(DEFAULT.sensing, strain_noise=0.0)
+    params = dataclasses.replace(DEFAULT, sensing=sens)
+    R_model = np.diag(np.square(sens.rps_model_sigma))
+    names = ("11", "12", "13", "22", "23", "33")
+    rng = np.random.default_rng(74)
+    for case in range(6):
+        core, inputs, zf, zr, front, rear = _inner_case(rng, params)
+        side = "rear" if case % 2 == 0 else "front"
+        if side == "front":
+            inputs.update({f"rear_P{n}": 0.0 for n in names})
+        # the neighbour 50 times less certain than _inner_case's, so that its part
+        # and R_model's are of one size
+        Pn = 50.0 * np.array([[inputs[f"{side}_P{min(a, b)}{max(a, b)}"] for b in "123"]
+                              for a in "123"])
+        inputs.update({f"{side}_P{n}": Pn[int(n[0]) - 1, int(n[1]) - 1] for n in names})
+        P = _pose_before_the_ekf_step(core, inputs)[1]
+        P = np.array([[P[0], P[1], P[2]], [P[1], P[3], P[4]], [P[2], P[4], P[5]]])
+        x, z = (rear, zr) if side == "rear" else (front, zf)
+        mc = _monte_carlo_composition(rng, x, Pn, z, R_model, invert=side == "front")
+        scale = np.sqrt(np.outer(np.diag(mc), np.diag(mc)))
+        assert np.abs(P - mc) / scale == pytest.approx(np.zeros((3, 3)), abs=0.02), (side, P, mc)
+        assert P[2, 2] == pytest.approx(Pn[2, 2] + R_model[2, 2], rel=1e-12)
 
 
 def test_inner_axle_without_a_rear_estimate_anchors_on_the_front_one_and_without_both_is_od() -> None:
