@@ -1,5 +1,6 @@
 /* cfmmr_naxle_fusion.c - S of one axle of an N-axle chain: an RPS per adjacent
- * segment and covariance intersection with each neighbour, front first, then rear
+ * segment; an end axle fuses with its neighbour (covariance intersection), an inner
+ * axle is anchored on its rear neighbour with the composed pose's covariance
  * (docs/naxle.md 7). Python twin: components/fusion/naxle.py (NaxleSensorFusion);
  * the blocks are cfmmr_fusion.c's (cfmmr_internal.h), in the same order
  * (tests/components/test_native_naxle.py). */

@@ -19,9 +19,11 @@ segments of an inner axle. Per step, in SensorFusion's order:
      z_RPS(rear segment), the rear neighbour's EKF pose composed with this
      axle's pose in its frame (the front neighbour's, x_{j-1} (+) (-)z_RPS(front
      segment), while the rear one has no information; neither: odometry alone).
-     The EKF covariance is kept and goes to the neighbours, the odometry predicts
-     to t_k, and ci_omega of the anchoring side is 0 (the RPS only); ci_form
-     does not apply.
+     Its pose covariance becomes that of the composed pose, J_1 P_n J_1^T +
+     J_2 R_zeta J_2^T (first order, ci.compose; R_zeta as in the two-axle fusion),
+     so that what goes to the neighbours includes the anchor's uncertainty and
+     grows along the chain; the odometry predicts to t_k, and ci_omega of the
+     anchoring side is 0 (the RPS only); ci_form does not apply.
      Why: an inner module is dragged sideways by its two segments whenever the
      chain's bend changes (the arc puts it off its neighbours' chord, docs/naxle.md
      2-3), which the unicycle odometry cannot see, so its EKF covariance says
@@ -32,7 +34,9 @@ segments of an inner axle. Per step, in SensorFusion's order:
      covariance grows without bound: each fusion then ends on x_n (+) zeta, the
      rear one last. The rear rather than a mean of both: the rear module carries
      the battery packs, so its wheels slip least (docs/results.md gives the
-     numbers of both).
+     numbers of both). Reporting the EKF's own covariance instead made the end
+     axles' fusions over-trust a pose three relative poses deep (N = 4: E_s
+     27 cm, docs/results.md "N axles").
 3. the EKF update and predict.
 
 For the front role (rear neighbour only) this is SensorFusion(axle=1) with its
