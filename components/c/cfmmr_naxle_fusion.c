@@ -7,7 +7,6 @@
 #include "cfmmr_naxle_fusion.h"
 #include "cfmmr_internal.h"
 
-#include <math.h>
 #include <string.h>
 
 #define MAXG CFMMR_FUSION_MAX_GAUGES
