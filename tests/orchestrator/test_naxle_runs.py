@@ -185,3 +185,34 @@ def test_a_sweep_of_axles_tables_every_point_s_seed_variables(fmu_dir):
     layout = table_layout(trials, fmu_dir)
     assert layout["seed_variables"] == ["plant.seed", "S1.bias_seed", "S2.bias_seed", "S3.bias_seed"]
     assert layout["swept"] == ["axles"]
+
+
+def test_the_s_chain_replayed_on_the_recorded_sensors_gives_the_recorded_estimates(fmu_dir, tmp_path,
+                                                                                   monkeypatch):
+    """bench/naxle_fusion_replay.py (docs/results.md, "N axles"): the Python cores
+    NaxleSensorFusion, re-run on a 3-axle run's recorded encoders and strains in the
+    run's order, give the native FMUs' recorded estimates S1..S3 to rounding: a
+    closed-loop differential check of the C core with its inner axle anchored (the
+    composed covariance included, since the end axles' fusions read it), and what
+    makes the replay's diagnosis numbers those of the run."""
+    import importlib.util
+
+    import numpy as np
+
+    from cfmmr.orchestrator.recorder import read_timeseries, timeseries_path
+
+    monkeypatch.chdir(tmp_path)
+    run(fmu_dir, "three", "builtin:naxle/posture", "axles=3", stop_time=3.0)
+    path = Path(__file__).resolve().parents[2] / "bench" / "naxle_fusion_replay.py"
+    spec = importlib.util.spec_from_file_location("naxle_fusion_replay", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    cols, est, _ = module.replay(tmp_path / "three")
+    rec = read_timeseries(timeseries_path(tmp_path / "three"))
+    assert est.shape == (len(rec["time"]), 3, 3)
+    for j in range(3):
+        for q, name in enumerate(("x_s", "y_s", "phi_s")):
+            assert np.abs(est[:, j, q] - rec[f"S{j + 1}.{name}"]).max() < 1e-9, (j, name)
+    # the fusion acts: without it (OD) the estimates differ from the recorded ones
+    od = module.replay(tmp_path / "three", od=True)[1]
+    assert np.abs(od - est).max() > 1e-3

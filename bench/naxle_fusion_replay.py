@@ -1,0 +1,121 @@
+"""Replay the S tier of an N-axle run offline: the Python cores on the recorded
+encoders and strains (docs/results.md, "N axles", the diagnosis of N = 4).
+
+S reads only the plant's encoders and gauges and its neighbours' estimates, so the
+chain S1..SN can be re-run on a run folder's recorded plant.axle<j>.theta_* and
+plant.seg<k>.strain* (the plant is not re-simulated: the same trajectory, open
+loop). Each S_j is built from the parameters run.json records for it (role, start
+pose, bias_seed, cooperative), stepped in the run's order (the plant first, then
+S1..SN, each neighbour's EKF estimate one step old, as the scenario's delayed
+connections give). Prints, at chosen instants, each axle's position and heading
+error against the plant's pose, E_s (the midpoint of S1 and SN against that of C1
+and CN), and the reported heading sigma; `--od` runs every axle on its odometry
+alone (cooperative = false), `--ekf-covariance` the inner axles reporting their
+EKF's covariance instead of the composed pose's (the fusion before docs/naxle.md 7's
+change).
+
+    python bench/naxle_fusion_replay.py RUN_FOLDER [--od] [--ekf-covariance]
+
+The run must record plant.* and S*.x_s, S*.y_s, S*.phi_s (builtin:naxle/posture
+does). The replayed estimates equal the recorded ones up to the native core's
+rounding (the script prints the largest difference) unless a variant is chosen.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from cfmmr.components.fusion.naxle import NaxleSensorFusion
+from cfmmr.orchestrator.recorder import read_timeseries, timeseries_path
+
+_P = ("11", "12", "13", "22", "23", "33")
+_NEIGHBOUR = ("x", "y", "phi") + tuple(f"P{n}" for n in _P)
+_EKF = ("ekf_x", "ekf_y", "ekf_phi") + tuple(f"ekf_P{n}" for n in _P)
+
+
+class _EkfCovarianceKept(NaxleSensorFusion):
+    """The inner axle as before docs/naxle.md 7's change: anchored pose, EKF covariance."""
+
+    def _anchored_pose(self, side, cur):  # type: ignore[no-untyped-def]
+        return super()._anchored_pose(side, cur)[0], None
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return np.remainder(a + math.pi, 2 * math.pi) - math.pi
+
+
+def replay(run: Path, od: bool = False, ekf_covariance: bool = False
+           ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+    """(the recorded columns, the replayed poses [row, axle, (x, y, phi)], the
+    reported pose covariances [row, axle, 6])."""
+    cols = read_timeseries(timeseries_path(run))
+    info = json.loads((run / "run.json").read_text())
+    inst = info["scenario"]["instances"]
+    n = 0
+    while f"S{n + 1}" in inst:
+        n += 1
+    cls = _EkfCovarianceKept if ekf_covariance else NaxleSensorFusion
+    cores = []
+    for j in range(1, n + 1):
+        p = inst[f"S{j}"]["parameters"]
+        kw = {k: p[k] for k in ("x0", "y0", "phi0", "bias_seed") if k in p}
+        cores.append(cls(role=p["role"], cooperative=bool(p.get("cooperative", True)) and not od,
+                         **kw))
+    rows, dt = len(cols["time"]), info["step_size"]
+    poses, covs = np.zeros((rows, n, 3)), np.zeros((rows, n, 6))
+    outs = [c.outputs() for c in cores]
+    for k in range(rows):
+        if k > 0:                     # row 0: the start values, before any step
+            prev, outs = outs, []
+            for j, core in enumerate(cores):
+                u = {"theta_left": float(cols[f"plant.axle{j + 1}.theta_left"][k]),
+                     "theta_right": float(cols[f"plant.axle{j + 1}.theta_right"][k])}
+                for side, seg, nb in (("front", j, j - 1), ("rear", j + 1, j + 1)):
+                    if side not in core.sides:
+                        continue
+                    g = len(core.gauge_positions)
+                    u.update({f"{side}_strain{i + 1}": float(cols[f"plant.seg{seg}.strain{i + 1}"][k])
+                              for i in range(g)})
+                    u.update({f"{side}_{q}": float(prev[nb][e]) for q, e in zip(_NEIGHBOUR, _EKF)})
+                outs.append(core.step(dt, u))
+        for j, o in enumerate(outs):
+            poses[k, j] = (o["x_s"], o["y_s"], o["phi_s"])
+            covs[k, j] = [o[f"ekf_P{m}"] for m in _P]
+    return cols, poses, covs
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--od", action="store_true", help="every axle on its odometry alone")
+    ap.add_argument("--ekf-covariance", action="store_true",
+                    help="inner axles report their EKF's covariance (before docs/naxle.md 7)")
+    ap.add_argument("--times", default="1,5,8,10,20,60", help="instants to print [s]")
+    a = ap.parse_args(argv)
+    cols, est, cov = replay(a.run, a.od, a.ekf_covariance)
+    n = est.shape[1]
+    true = np.stack([np.stack([cols[f"plant.axle{j}.{q}"] for q in ("x", "y", "phi")], -1)
+                     for j in range(1, n + 1)], 1)
+    if not (a.od or a.ekf_covariance):
+        rec = np.stack([np.stack([cols[f"S{j}.{q}_s"] for q in ("x", "y", "phi")], -1)
+                        for j in range(1, n + 1)], 1)
+        print(f"largest |replayed - recorded| estimate: {np.abs(est - rec).max():.3g}")
+    dt = float(cols["time"][1] - cols["time"][0])
+    for t in (float(s) for s in a.times.split(",")):
+        k = min(round(t / dt), len(cols["time"]) - 1)
+        pos = np.hypot(*(est[k, :, :2] - true[k, :, :2]).T) * 100
+        head = np.degrees(_wrap(est[k, :, 2] - true[k, :, 2]))
+        mid_e, mid_t = (est[k, 0, :2] + est[k, -1, :2]) / 2, (true[k, 0, :2] + true[k, -1, :2]) / 2
+        print(f"t = {cols['time'][k]:5.1f} s  position error [cm] {np.round(pos, 1)}  heading "
+              f"error [deg] {np.round(head, 1)}  E_s {np.hypot(*(mid_e - mid_t)) * 100:.1f} cm  "
+              f"heading sigma [deg] {np.round(np.degrees(np.sqrt(cov[k, :, 5])), 2)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
