@@ -147,8 +147,17 @@ def test_f24_gateway_sigkill_drives_disarm_on_their_watchdog(tmp_path):
         t_kill = time.perf_counter()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
-        _wait(lambda: all(_expiry(f.core) is not None for f in rig.drives),
-              WD + 10.0, "every drive's watchdog to expire")
+        try:
+            _wait(lambda: all(_expiry(f.core) is not None for f in rig.drives),
+                  WD + 10.0, "every drive's watchdog to expire")
+        except AssertionError as exc:
+            # what each drive went through, so that a miss on a loaded machine says why
+            # (a drive the gateway disarmed before the kill never expires its watchdog)
+            state = "; ".join(f"{f.axis.name}: armed {f.core.armed}, errors {f.core.errors:#x}, "
+                              f"last feed {f.core.last_feed - t_kill:+.3f} s from the kill, "
+                              f"events {[(round(t - t_kill, 3), e) for t, e in f.core.events[-4:]]}"
+                              for f in rig.drives)
+            raise AssertionError(f"{exc}: {state}; gateway stderr: {proc.stderr.read()[-2000:]}") from None
         grain = rig.tick + rig.wall_lateness_max       # the emulator's own detection granularity in this run
         report = []
         for face in rig.drives:
