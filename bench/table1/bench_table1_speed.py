@@ -11,9 +11,11 @@ Runs, in one invocation and on the same number of worker processes:
             rate), so each physics step carries what a minimal robot loop would.
 
 and prints both wall times and their ratio, the machine-independent form of the
-Table I speed target (at most 0.5). Run from the repository root:
+Table I speed target (at most 0.5). With --repeat R the two alternate R times (a
+virtual machine's speed drifts over minutes); it prints each pair's ratio and the
+ratio of the best of each. Run from the repository root:
 
-    .venv/bin/python bench/table1/bench_table1_speed.py [--trials 5] [--workers 2]
+    .venv/bin/python bench/table1/bench_table1_speed.py [--trials 5] [--workers 2] [--repeat 1]
         [--set plant.physics_rate=500 ...]
 
 `--set` is passed to the campaign (repeatable). The Husky part alone:
@@ -107,22 +109,30 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="alternate the campaign and the Husky this many times; the best of each")
     ap.add_argument("--set", action="append", default=[], metavar="INST.VAR=VALUE")
     ap.add_argument("--only", choices=("campaign", "husky"))
     a = ap.parse_args(argv)
     sim = TESTS * a.trials * TRIAL_SECONDS
     print(f"{TESTS} tests x {a.trials} trials x {TRIAL_SECONDS:g} s = {sim:g} s simulated, {a.workers} workers")
-    camp = husky = None
     if a.only != "husky":
         byte_compile()
-        camp = campaign_wall(a.trials, a.workers, a.set)
-        print(f"campaign table1 {' '.join('--set ' + s for s in a.set)}: {camp:8.1f} s wall")
-    if a.only != "campaign":
-        husky = husky_wall(a.trials, a.workers)
-        print(f"PyBullet Husky, 1 kHz:        {husky:8.1f} s wall "
-              f"({husky / (sim * PHYSICS_RATE) * a.workers * 1e6:.1f} us per physics step per worker)")
-    if camp is not None and husky is not None:
-        print(f"campaign / Husky: {camp / husky:.2f} (target <= 0.5)")
+    camps: list[float] = []
+    huskies: list[float] = []
+    for r in range(max(1, a.repeat)):
+        if a.only != "husky":
+            camps.append(campaign_wall(a.trials, a.workers, a.set))
+            print(f"campaign table1 {' '.join('--set ' + s for s in a.set)}: {camps[-1]:8.1f} s wall")
+        if a.only != "campaign":
+            huskies.append(husky_wall(a.trials, a.workers))
+            print(f"PyBullet Husky, 1 kHz:        {huskies[-1]:8.1f} s wall "
+                  f"({huskies[-1] / (sim * PHYSICS_RATE) * a.workers * 1e6:.1f} us per physics step per worker)")
+        if camps and huskies:
+            print(f"campaign / Husky, this pair: {camps[-1] / huskies[-1]:.3f}")
+    if camps and huskies:
+        print(f"best of {len(camps)}: campaign {min(camps):.1f} s, Husky {min(huskies):.1f} s; "
+              f"campaign / Husky: {min(camps) / min(huskies):.3f} (target <= 0.5)")
     return 0
 
 
