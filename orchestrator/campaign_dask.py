@@ -62,6 +62,12 @@ def dask_setup(worker):
 """
 
 
+#: the dask config of a "local:N" cluster: one rerun of a lost worker's trial, and no
+#: statistical profiler in the workers (it samples every thread's stack every 10 ms,
+#: taking the GIL from the trial it would only describe; bench/campaign/bench_campaign.py)
+LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": 1, "distributed.worker.profile.enabled": False}
+
+
 def fmu_cache_dir(digest: str) -> Path:
     """Where a worker machine keeps the shipped FMUs of one bundle."""
     return Path(tempfile.gettempdir()) / "cfmmr-fmus" / digest
@@ -168,7 +174,7 @@ def connect(address: str) -> Iterator[Any]:
         level = quiet.level
         quiet.setLevel(logging.ERROR)   # the campaign's progress line is the console output
         try:
-            with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+            with dask.config.set(LOCAL_CONFIG):
                 with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=":0", preload=[LOCAL_WORKER_SETUP]) as cluster, \
                         Client(cluster) as client:

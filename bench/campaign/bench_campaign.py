@@ -121,9 +121,11 @@ def sweep(args) -> dict:
             if args.on == "dask-cluster":
                 # a cluster that is running before the campaign (a shared scheduler's
                 # case): its start-up is not the campaign's; the workers are new
-                from cfmmr.orchestrator.campaign_dask import LOCAL_WORKER_SETUP
+                import dask
+                from cfmmr.orchestrator.campaign_dask import LOCAL_CONFIG, LOCAL_WORKER_SETUP
                 from distributed import LocalCluster
 
+                stack.enter_context(dask.config.set(LOCAL_CONFIG))
                 cluster = stack.enter_context(LocalCluster(
                     n_workers=args.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                     dashboard_address=":0", preload=[LOCAL_WORKER_SETUP]))
