@@ -219,14 +219,15 @@ def build(spec: ModelSpec, out_dir: Path, *, force: bool = False, target: Path |
                 write_entry(z, "resources/cfmmr_native/libpythonfmu-export.so",
                        pythonfmu_binary().read_bytes(), executable=True)
                 write_entry(z, "resources/slavemodule.txt", slave_module.encode())
-                write_entry(z, f"resources/{slave_module}.py", _slave_source(spec, package).encode())
+                slave = (f"resources/{slave_module}.py", _slave_source(spec, package).encode())
+                write_entry(z, *slave)
                 write_entry(z, f"resources/{spec.name}.json", spec.to_json().encode())
                 write_entry(z, "resources/cfmmr_python.cfg", cfg_text.encode())
                 write_entry(z, "resources/cfmmr_build.json", json.dumps(
                     {"fingerprint": fp, "format": FORMAT, "generation_tool": tool, "python": pycfg,
                      "package": package, "files": [_vendored(arc, package) for arc, _ in files]},
                     indent=1).encode())
-                sources = [(f"resources/{slave_module}.py", _slave_source(spec, package).encode())]
+                sources = [slave]
                 for arc, src in files:
                     sources.append((f"resources/{_vendored(arc, package)}", src.read_bytes()))
                     write_entry(z, *sources[-1])

@@ -84,12 +84,12 @@ def write_fig6(run_dir: Path | str, out_path: Path | str, times: Sequence[float]
     xs, ys = np.concatenate([x1, x2, [goal[0]]]), np.concatenate([y1, y2, [goal[1]]])
     extent = (xs.min() - margin, xs.max() + margin, ys.min() - margin, ys.max() + margin)
 
-    fig = Figure(figsize=(4.6 * len(instants), 4.8))
+    width = 4.6 * len(instants)
+    fig = Figure(figsize=(width, 4.8))
     FigureCanvasAgg(fig)
     # Fixed margins in inches (tick labels, axis labels, the legend row and the
     # title), not tight_layout: the panels share one extent, so one layout fits all,
     # and tight_layout's text measuring costs as much as drawing the figure.
-    width = 4.6 * len(instants)
     fig.subplots_adjust(left=0.75 / width, right=1 - 0.15 / width, bottom=0.95 / 4.8,
                         top=1 - 0.55 / 4.8, wspace=0.75 * len(instants) / width)
     axes = fig.subplots(1, len(instants), squeeze=False)
@@ -159,8 +159,8 @@ class CampaignFig6:
         return None
 
     def _draw(self, group: str) -> None:
-        run = self._choice(group)
-        if run is None or group in self._drawn:
+        run = None if group in self._drawn else self._choice(group)
+        if run is None:
             return
         self._drawn.add(group)
         test = group.removeprefix("test")
@@ -170,8 +170,8 @@ class CampaignFig6:
             title=f"Table I test {test}, {label}, trial {run['seed']}"))
 
     def on_result(self, res: Mapping) -> None:
-        self._done[res["key"]] = res
         if res.get("group") in self._order:
+            self._done[res["key"]] = res
             self._draw(res["group"])
 
     def close(self, results: Sequence[Mapping] | None = None) -> None:

@@ -39,10 +39,11 @@ WORKER_SLAVES = SlavePool()
 atexit.register(WORKER_SLAVES.release)
 
 
-#: what every trial imports, loaded by `warm_worker` before the first trial arrives
+#: what every trial imports, loaded by `warm_worker` before the first trial arrives (not
+#: cfmmr.plant: the plant FMU runs its own vendored copy, fmus/python_fmu.py)
 _TRIAL_MODULES = ("cfmmr.orchestrator.runner", "cfmmr.orchestrator.scenario.cache",
                   "cfmmr.orchestrator.runfolder", "cfmmr.orchestrator.recorder", "pyarrow.parquet",
-                  "numpy", "cfmmr.plant._pybullet")
+                  "numpy")
 
 
 def warm_worker() -> None:
