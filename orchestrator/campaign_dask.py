@@ -22,7 +22,8 @@
   (key, worker, pid); `run_dask`'s on_started receives them.
 
 A scheduler address "local:N" starts a `distributed.LocalCluster` of N worker
-processes on loopback for the campaign (docs/campaigns.md).
+processes on loopback for the campaign (docs/campaigns.md), forked from a
+server that imported what they run (orchestrator.campaign_forkserver).
 """
 from __future__ import annotations
 
@@ -39,10 +40,11 @@ from typing import Any, Callable, Iterator, Mapping
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
+from . import campaign_forkserver
+from .campaign_forkserver import LOCAL_PREFIX
 from .trial import Recording, Trial, TrialResult, place, run_trial
 
 STARTED_TOPIC = "cfmmr-trial-started"
-LOCAL_PREFIX = "local:"
 RESULTS = ("auto", "client", "shared")
 PLUGIN_NAME = "cfmmr-ship-fmus"
 #: preload (script text) of a local cluster's workers: they share the terminal's
@@ -174,7 +176,7 @@ def connect(address: str) -> Iterator[Any]:
         level = quiet.level
         quiet.setLevel(logging.ERROR)   # the campaign's progress line is the console output
         try:
-            with dask.config.set(LOCAL_CONFIG):
+            with dask.config.set({**LOCAL_CONFIG, **campaign_forkserver.start()}):
                 with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=":0", preload=[LOCAL_WORKER_SETUP]) as cluster, \
                         Client(cluster) as client:

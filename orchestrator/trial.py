@@ -41,7 +41,7 @@ atexit.register(WORKER_SLAVES.release)
 
 #: what every trial imports, loaded by `warm_worker` before the first trial arrives (not
 #: cfmmr.plant: the plant FMU runs its own vendored copy, fmus/python_fmu.py)
-_TRIAL_MODULES = ("cfmmr.orchestrator.runner", "cfmmr.orchestrator.scenario.cache",
+TRIAL_MODULES = ("cfmmr.orchestrator.runner", "cfmmr.orchestrator.scenario.cache",
                   "cfmmr.orchestrator.runfolder", "cfmmr.orchestrator.recorder", "pyarrow.parquet",
                   "numpy")
 
@@ -50,7 +50,7 @@ def warm_worker() -> None:
     """Import what a trial runs, in a worker process that has no trial yet (the
     campaign's pool starts its workers while it still plans: orchestrator.campaign
     start_pool)."""
-    for name in _TRIAL_MODULES:
+    for name in TRIAL_MODULES:
         importlib.import_module(name)
 
 

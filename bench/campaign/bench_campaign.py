@@ -38,6 +38,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bytecode import byte_compile  # noqa: E402  (bench/bytecode.py)
 
+from cfmmr.orchestrator import campaign_forkserver
 from cfmmr.orchestrator.campaign import Recording, Trial, run_campaign, run_trial, start_pool
 from cfmmr.orchestrator.recorder import TIMESERIES, export_csv, read_timeseries
 from cfmmr.orchestrator.table1 import scenario_dir
@@ -135,6 +136,8 @@ def sweep(args) -> dict:
                 # as `cfmmr campaign` does: the pool's workers start before the campaign is planned
                 where = {"workers": args.workers, "pool": start_pool(min(args.workers, len(trials)))}
             elif args.on == "dask":
+                # as `cfmmr campaign --dask local:N` does: the workers' fork server starts first
+                campaign_forkserver.start()
                 where = {"dask_address": f"local:{args.workers}"}
             else:   # the same machine: the workers write the trial folders themselves
                 where = {"dask_address": cluster.scheduler_address, "dask_results": "shared"}

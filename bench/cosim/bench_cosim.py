@@ -11,7 +11,9 @@ Measures, in one process run:
 
 Reports wall time of the stepping loop (initialization excluded), real-time
 factor (simulated s per wall s) and the ratios: full / plant alone (target
-<= 1.10 with the native controllers, bench/RESULTS.md "Native controller FMUs"),
+<= 1.05, bench/RESULTS.md), as best over best and as the median of alternated
+pairs (--repeat R: R pairs of a co-simulation and a plant-alone replay, in flipped
+order every other repeat, so the VM's drift over the run cancels),
 the controller stack (K + 2 D + 2 S, their FMU calls through our master) / plant alone (target <= 5 %)
 and ours Jacobi / libcosim (same trajectory; target <= 1).
 
@@ -107,7 +109,7 @@ def _time_recording() -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--stop-time", type=float, default=60.0)
-    ap.add_argument("--repeat", type=int, default=1, help="repeat each measurement, keep the best")
+    ap.add_argument("--repeat", type=int, default=1, help="repeat each measurement (alternated pairs), keep the best")
     ap.add_argument("--json", type=Path, default=None, help="also write the numbers here")
     ap.add_argument("--backend", choices=("native", "python"), default="native",
                     help="controller FMUs: native (default) or the Python-backed ones")
@@ -138,27 +140,37 @@ def main() -> int:
             os.environ[LOOP_ENV] = loop
             res_l: dict[str, dict] = {}
             for alg in ("gauss-seidel", "jacobi"):
-                best = None
+                # alternated pairs (co-simulation, then the plant alone on its torques; the
+                # order flips every repeat): this VM's speed drifts by several % over a
+                # minute, so each ratio is taken from two runs seconds apart
+                best, alone, pairs, taus = None, None, [], None
                 for r in range(args.repeat):
                     RECORDING["seconds"] = 0.0
+                    first_alone = taus is not None and r % 2 == 1
+                    t_alone = plant_alone(sc, taus, plant_out, cols) if first_alone else None
                     res = run(sc, out_dir=Path(tmp) / f"{loop}-{alg}-{r}", quiet=True, algorithm=alg)
                     info = json.loads((res.out_dir / "run.json").read_text())
                     info["recording_time"] = RECORDING["seconds"]
                     if res.status != "ok":
                         raise SystemExit(f"{alg} run failed: {res.message}")
+                    if taus is None:
+                        cols = read_timeseries(res.out_dir)
+                        # the plant steps over [t_k, t_k+1] with D's torques published at t_k+1
+                        # (GS: D before the plant) or at t_k (Jacobi)
+                        taus = np.column_stack([cols[c] for c in tau_cols])
+                        taus = taus[1:] if alg == "gauss-seidel" else taus[:-1]
+                    if t_alone is None:
+                        t_alone = plant_alone(sc, taus, plant_out, cols)
+                    pairs.append(info["step_time"] / t_alone)
+                    alone = t_alone if alone is None else min(alone, t_alone)
                     if best is None or info["step_time"] < best[1]["step_time"]:
                         best = (res, info)
                 res, info = best
-                cols = read_timeseries(res.out_dir)
-                # the plant steps over [t_k, t_k+1] with D's torques published at t_k+1 (GS: D before
-                # the plant) or at t_k (Jacobi)
-                taus = np.column_stack([cols[c] for c in tau_cols])
-                taus = taus[1:] if alg == "gauss-seidel" else taus[:-1]
-                alone = min(plant_alone(sc, taus, plant_out, cols) for _ in range(args.repeat))
                 res_l[f"ours-{alg}"] = {"step_time": info["step_time"], "rtf": sim / info["step_time"],
                                         "instance_time": info["instance_time"], "E": (res.summary or {}).get("E"),
                                         "recording_time": info["recording_time"],
-                                        "run_json_step_over_plant": info["step_time"] / info["instance_time"]["plant"]}
+                                        "run_json_step_over_plant": info["step_time"] / info["instance_time"]["plant"],
+                                        "pair_ratios": pairs}
                 res_l[f"plant-alone-{alg}"] = {"step_time": alone, "rtf": sim / alone}
             results[loop] = res_l
         os.environ.pop(LOOP_ENV, None)
@@ -194,8 +206,16 @@ def main() -> int:
              "ours_jacobi_over_libcosim": jc / lc, "ours_gs_over_libcosim": gs / lc,
              "run_json_step_over_plant_gs": res_l["ours-gauss-seidel"]["run_json_step_over_plant"],
              "run_json_step_over_plant_jacobi": res_l["ours-jacobi"]["run_json_step_over_plant"]}
-        print(f"full co-simulation / plant alone: GS {r['full_gs_over_plant_alone']:.3f}, "
+        print(f"full co-simulation / plant alone, best over best: GS {r['full_gs_over_plant_alone']:.3f}, "
               f"Jacobi {r['full_jacobi_over_plant_alone']:.3f} (target <= 1.05)")
+        for alg, short in (("gauss-seidel", "gs"), ("jacobi", "jacobi")):
+            pr = res_l[f"ours-{alg}"]["pair_ratios"]
+            r[f"full_{short}_over_plant_alone_pair_median"] = float(np.median(pr))
+        print("full co-simulation / plant alone, median of the alternated pairs: "
+              f"GS {r['full_gs_over_plant_alone_pair_median']:.3f} "
+              f"({', '.join(f'{x:.3f}' for x in res_l['ours-gauss-seidel']['pair_ratios'])}), "
+              f"Jacobi {r['full_jacobi_over_plant_alone_pair_median']:.3f} "
+              f"({', '.join(f'{x:.3f}' for x in res_l['ours-jacobi']['pair_ratios'])}) (target <= 1.05)")
         print(f"run.json step_time / the plant's instance_time: GS {r['run_json_step_over_plant_gs']:.3f}, "
               f"Jacobi {r['run_json_step_over_plant_jacobi']:.3f} (target <= 1.05)")
         print(f"ours / libcosim: Jacobi {r['ours_jacobi_over_libcosim']:.2f} (same trajectory: "

@@ -221,3 +221,32 @@ def test_auto_results_are_shared_on_a_local_cluster_only():
     assert resolve_results("shared", "tcp://10.0.0.5:8786") == "shared"
     with pytest.raises(ValueError, match="auto, client, shared"):
         resolve_results("nfs", "local:2")
+
+
+def test_local_cluster_workers_are_forks_of_the_preloaded_server():
+    """"local:N" workers start from orchestrator/campaign_forkserver.py's server (where
+    the platform has forkserver): every worker is a child of one process that is not
+    this one, and has every PRELOAD module loaded before its first task runs."""
+    import multiprocessing
+
+    from cfmmr.orchestrator import campaign_forkserver
+    from cfmmr.orchestrator.campaign_dask import connect
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        assert campaign_forkserver.start() == {}
+        return
+
+    def where(names):
+        import os
+        import sys
+
+        return os.getpid(), os.getppid(), [m for m in names if m not in sys.modules]
+
+    with connect("local:2") as client:
+        client.wait_for_workers(2)
+        first = client.run(where, list(campaign_forkserver.PRELOAD))   # on every worker, no task yet
+    assert len(first) == 2
+    pids = {pid for pid, _, _ in first.values()}
+    parents = {ppid for _, ppid, _ in first.values()}
+    assert len(pids) == 2 and len(parents) == 1 and os.getpid() not in parents | pids
+    assert all(missing == [] for _, _, missing in first.values()), first
