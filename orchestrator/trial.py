@@ -39,11 +39,17 @@ WORKER_SLAVES = SlavePool()
 atexit.register(WORKER_SLAVES.release)
 
 
-#: what every trial imports, loaded by `warm_worker` before the first trial arrives (not
-#: cfmmr.plant: the plant FMU runs its own vendored copy, fmus/python_fmu.py)
+#: what every trial imports, loaded by `warm_worker` before the first trial arrives: the
+#: master and its FMI bindings, the scenario checks, fmpy's and pythonfmu's modules the
+#: plant FMU's runtime uses, and PyBullet (not cfmmr.plant's modules: the plant FMU runs
+#: its own vendored copy, fmus/python_fmu.py; cfmmr.plant._pybullet only silences
+#: PyBullet's banner, and the extension module is one per process)
 TRIAL_MODULES = ("cfmmr.orchestrator.runner", "cfmmr.orchestrator.scenario.cache",
-                  "cfmmr.orchestrator.runfolder", "cfmmr.orchestrator.recorder", "pyarrow.parquet",
-                  "numpy")
+                 "cfmmr.orchestrator.runfolder", "cfmmr.orchestrator.recorder",
+                 "cfmmr.orchestrator.master", "cfmmr.orchestrator.open_slave",
+                 "cfmmr.orchestrator.validate", "fmpy.fmi2", "fmpy.validation", "lxml.etree",
+                 "pythonfmu.fmi2slave", "cfmmr.plant._pybullet", "pyarrow.parquet", "numpy",
+                 "numpy.random")
 
 
 def warm_worker() -> None:
