@@ -7,7 +7,7 @@ imports distributed once more before it can start the scheduler. With
 multiprocessing's "forkserver" method a server process imports all of that once
 (`PRELOAD`), started by `start` before the campaign process imports distributed
 itself, so the two imports run side by side on two cores, and each worker is
-then a fork of the server: it starts in milliseconds with every module loaded
+then a fork of the server, with every module loaded and nothing to import
 (bench/campaign/bench_campaign.py sweep --on dask; bench/RESULTS.md). Forking is
 safe here where a fork of the campaign process would not be: the server is a
 process of its own, started before the cluster's threads exist, and the method is
