@@ -177,8 +177,11 @@ def connect(address: str) -> Iterator[Any]:
         quiet.setLevel(logging.ERROR)   # the campaign's progress line is the console output
         try:
             with dask.config.set({**LOCAL_CONFIG, **campaign_forkserver.start()}):
+                # env: a worker forked from the server starts with the server's environment;
+                # the nanny sets this process's on it, as a spawned worker would inherit it
                 with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=":0", preload=[LOCAL_WORKER_SETUP]) as cluster, \
+                                  dashboard_address=":0", preload=[LOCAL_WORKER_SETUP],
+                                  env=dict(os.environ)) as cluster, \
                         Client(cluster) as client:
                     yield client
         finally:

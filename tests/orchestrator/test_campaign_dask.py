@@ -250,3 +250,23 @@ def test_local_cluster_workers_are_forks_of_the_preloaded_server():
     parents = {ppid for _, ppid, _ in first.values()}
     assert len(pids) == 2 and len(parents) == 1 and os.getpid() not in parents | pids
     assert all(missing == [] for _, _, missing in first.values()), first
+
+
+def test_local_cluster_workers_see_the_campaign_process_environment(monkeypatch):
+    """A variable set after the fork server started (so not in its environment) is in
+    every forked worker's, as a spawned worker would inherit it."""
+    from cfmmr.orchestrator import campaign_forkserver
+    from cfmmr.orchestrator.campaign_dask import connect
+
+    campaign_forkserver.start()
+    monkeypatch.setenv("CFMMR_TEST_WORKER_ENV", "set-after-the-server")
+
+    def env():
+        import os
+
+        return os.environ.get("CFMMR_TEST_WORKER_ENV")
+
+    with connect("local:2") as client:
+        client.wait_for_workers(2)
+        seen = client.run(env)
+    assert list(seen.values()) == ["set-after-the-server"] * 2
