@@ -12,9 +12,12 @@ error against the plant's pose, E_s (the midpoint of S1 and SN against that of C
 and CN), and the reported heading sigma; `--od` runs every axle on its odometry
 alone (cooperative = false), `--ekf-covariance` the inner axles reporting their
 EKF's covariance instead of the composed pose's (the fusion before docs/naxle.md 7's
-change).
+change), `--slip-free 1,3` the counterfactual in which the listed axles' wheels roll
+without slip: their encoders are replaced by the angles of wheels rolling on the
+plant's recorded axle motion (slip_free_encoders), so the difference to the plain
+replay is what those axles' wheel slip does to the estimates.
 
-    python bench/naxle_fusion_replay.py RUN_FOLDER [--od] [--ekf-covariance]
+    python bench/naxle_fusion_replay.py RUN_FOLDER [--od] [--ekf-covariance] [--slip-free J,..]
 
 The run must record plant.* and S*.x_s, S*.y_s, S*.phi_s (builtin:naxle/posture
 does). The replayed estimates equal the recorded ones up to the native core's
@@ -31,6 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from cfmmr.components.fusion.naxle import NaxleSensorFusion
+from cfmmr.components.parameters import DEFAULT
+from cfmmr.plant.soil import CARPET_ROLLING_RADIUS_DEFICIT
 from cfmmr.orchestrator.recorder import read_timeseries, timeseries_path
 
 _P = ("11", "12", "13", "22", "23", "33")
@@ -45,17 +50,48 @@ class _EkfCovarianceKept(NaxleSensorFusion):
         return super()._anchored_pose(side, cur)[0], None
 
 
+def slip_free_encoders(x: np.ndarray, y: np.ndarray, phi: np.ndarray, rolling_radius: float,
+                       half_axle: float, theta0: tuple[float, float] = (0.0, 0.0)
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """(theta_left, theta_right) of wheels that roll without slip on an axle moving
+    through the poses (x, y, phi): per step the midpoint's travel along the
+    mid-step heading, ds, and the turn dphi give the wheel arcs ds -+ d dphi, turned
+    by arc / rolling_radius (not quantised)."""
+    dphi = np.diff(np.unwrap(phi))
+    mid = phi[:-1] + dphi / 2.0
+    ds = np.diff(x) * np.cos(mid) + np.diff(y) * np.sin(mid)
+    return tuple(np.concatenate([[t0], t0 + np.cumsum((ds + sign * half_axle * dphi)
+                                                      / rolling_radius)])
+                 for t0, sign in zip(theta0, (-1.0, 1.0)))  # type: ignore[return-value]
+
+
+def _make_slip_free(cols: dict[str, np.ndarray], axles: list[int], terrain: str) -> None:
+    """Replace the listed axles' recorded encoders by slip_free_encoders on the plant's
+    poses, with the terrain's rolling radius (r_w less carpet's deficit, plant/soil.py)."""
+    g = DEFAULT.geometry
+    r = g.wheel_radius - (CARPET_ROLLING_RADIUS_DEFICIT if terrain == "carpet" else 0.0)
+    for j in axles:
+        a = f"plant.axle{j}."
+        cols[a + "theta_left"], cols[a + "theta_right"] = slip_free_encoders(
+            np.asarray(cols[a + "x"]), np.asarray(cols[a + "y"]), np.asarray(cols[a + "phi"]),
+            r, g.half_axle_length, (float(cols[a + "theta_left"][0]), float(cols[a + "theta_right"][0])))
+
+
 def _wrap(a: np.ndarray) -> np.ndarray:
     return np.remainder(a + math.pi, 2 * math.pi) - math.pi
 
 
-def replay(run: Path, od: bool = False, ekf_covariance: bool = False
+def replay(run: Path, od: bool = False, ekf_covariance: bool = False,
+           slip_free: tuple[int, ...] = ()
            ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
     """(the recorded columns, the replayed poses [row, axle, (x, y, phi)], the
-    reported pose covariances [row, axle, 6])."""
-    cols = read_timeseries(timeseries_path(run))
+    reported pose covariances [row, axle, 6]); slip_free: the axles whose encoders
+    are replaced by slip_free_encoders."""
+    cols = dict(read_timeseries(timeseries_path(run)))
     info = json.loads((run / "run.json").read_text())
     inst = info["scenario"]["instances"]
+    if slip_free:
+        _make_slip_free(cols, list(slip_free), inst["plant"]["parameters"].get("terrain", "carpet"))
     n = 0
     while f"S{n + 1}" in inst:
         n += 1
@@ -95,13 +131,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--od", action="store_true", help="every axle on its odometry alone")
     ap.add_argument("--ekf-covariance", action="store_true",
                     help="inner axles report their EKF's covariance (before docs/naxle.md 7)")
+    ap.add_argument("--slip-free", default="", metavar="J,..",
+                    help="these axles' wheels roll without slip (their encoders from the plant's poses)")
     ap.add_argument("--times", default="1,5,8,10,20,60", help="instants to print [s]")
     a = ap.parse_args(argv)
-    cols, est, cov = replay(a.run, a.od, a.ekf_covariance)
+    slip_free = tuple(int(j) for j in a.slip_free.split(",") if j.strip())
+    cols, est, cov = replay(a.run, a.od, a.ekf_covariance, slip_free)
     n = est.shape[1]
     true = np.stack([np.stack([cols[f"plant.axle{j}.{q}"] for q in ("x", "y", "phi")], -1)
                      for j in range(1, n + 1)], 1)
-    if not (a.od or a.ekf_covariance):
+    if not (a.od or a.ekf_covariance or slip_free):
         rec = np.stack([np.stack([cols[f"S{j}.{q}_s"] for q in ("x", "y", "phi")], -1)
                         for j in range(1, n + 1)], 1)
         print(f"largest |replayed - recorded| estimate: {np.abs(est - rec).max():.3g}")

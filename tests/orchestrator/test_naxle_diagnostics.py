@@ -1,0 +1,77 @@
+"""The N-axle diagnostic tools of bench/ (docs/results.md, "N axles"): the
+slip-free encoders of bench/naxle_fusion_replay.py against the rolling kinematics
+of an axle on a circle, and bench/naxle_wheel_loads.py's loads against the statics
+of a two-axle robot at rest and the weight of a four-axle chain."""
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cfmmr.components.parameters import DEFAULT
+
+BENCH = Path(__file__).resolve().parents[2] / "bench"
+G = 9.81
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_slip_free_encoders_roll_each_wheel_on_its_own_circle():
+    """An axle whose midpoint runs on a circle of radius rho at omega for 2 s: the
+    left wheel rolls on radius rho - d, the right on rho + d, so each turns by
+    (rho -+ d) omega t / r (by hand, not from the code); the start angles carry over."""
+    replay = _load("naxle_fusion_replay")
+    rho, omega, d, r = 0.8, 0.3, 0.14, 0.0614
+    t = np.arange(0.0, 2.0 + 1e-9, 0.01)
+    phi = 0.4 + omega * t
+    x, y = rho * np.sin(phi), -rho * np.cos(phi)          # centre at the origin, heading phi
+    left, right = replay.slip_free_encoders(x, y, phi, r, d, (1.5, -2.0))
+    # per step of angle a the midpoint moves along the chord 2 rho sin(a / 2), which lies
+    # along the mid-step heading, so the midpoint's travel is rho f a, f = sin(a/2) / (a/2)
+    a = omega * 0.01
+    f = math.sin(a / 2.0) / (a / 2.0)
+    np.testing.assert_allclose(left - 1.5, (rho * f - d) * omega * t / r, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(right + 2.0, (rho * f + d) * omega * t / r, rtol=0, atol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def loads_tool():
+    return _load("naxle_wheel_loads")
+
+
+def _at_rest(tool, n: int) -> list[float]:
+    from cfmmr.plant.cfmmr_plant import CfmmrPlant
+
+    with CfmmrPlant(terrain="carpet", seed=0, n_axles=n) as plant:
+        for _ in range(100):
+            plant.step(0.01, dict.fromkeys(plant.input_names, 0.0))
+        return tool.wheel_loads(plant), plant._robot_mass()
+
+
+def test_two_axles_at_rest_carry_each_module_and_half_the_frame(loads_tool):
+    """Two axles at rest: statically determinate (the frame's torsion joint frees the
+    fourth wheel), so each axle carries its module and half of the frame:
+    (m_i + m_frame / 2) g, shared by its two wheels."""
+    loads, mass = _at_rest(loads_tool, 2)
+    m = DEFAULT.inertia
+    frame = mass - m.m1 - m.m2
+    assert 0.1 < frame < 0.2                                  # the 0.14 kg strip
+    front, rear = (m.m1 + frame / 2) * G, (m.m2 + frame / 2) * G
+    assert loads[0] + loads[1] == pytest.approx(front, rel=0.01)
+    assert loads[2] + loads[3] == pytest.approx(rear, rel=0.01)
+
+
+def test_a_four_axle_chain_at_rest_carries_its_weight(loads_tool):
+    """Four axles at rest: the eight loads add up to the chain's weight (the split
+    among them is statically indeterminate, docs/results.md "N axles")."""
+    loads, mass = _at_rest(loads_tool, 4)
+    assert len(loads) == 8
+    assert sum(loads) == pytest.approx(mass * G, rel=0.01)
