@@ -15,9 +15,10 @@ EKF's covariance instead of the composed pose's (the fusion before docs/naxle.md
 change), `--slip-free 1,3` the counterfactual in which the listed axles' wheels roll
 without slip: their encoders are replaced by the angles of wheels rolling on the
 plant's recorded axle motion (slip_free_encoders), so the difference to the plain
-replay is what those axles' wheel slip does to the estimates.
+replay is what those axles' wheel slip does to the estimates; `--slip-q` a candidate
+slip detector (_SlipAdaptiveQ), measured and not built.
 
-    python bench/naxle_fusion_replay.py RUN_FOLDER [--od] [--ekf-covariance] [--slip-free J,..]
+    python bench/naxle_fusion_replay.py RUN_FOLDER [--od] [--ekf-covariance] [--slip-free J,..] [--slip-q]
 
 The run must record plant.* and S*.x_s, S*.y_s, S*.phi_s (builtin:naxle/posture
 does). The replayed estimates equal the recorded ones up to the native core's
@@ -48,6 +49,82 @@ class _EkfCovarianceKept(NaxleSensorFusion):
 
     def _anchored_pose(self, side, cur):  # type: ignore[no-untyped-def]
         return super()._anchored_pose(side, cur)[0], None
+
+
+def _neighbour_in_own_frame(z: tuple[float, float, float], side: str) -> tuple[float, float, float]:
+    """The neighbour's pose in this axle's frame from the segment's z_RPS (the front
+    axle in the rear axle's frame): z itself on the front side, its inverse on the rear."""
+    if side == "front":
+        return z
+    x, y, p = z
+    c, s = math.cos(p), math.sin(p)
+    return (-(c * x + s * y), s * x - c * y, -p)
+
+
+def rps_consistency_residual(a0: tuple[float, float, float], a1: tuple[float, float, float],
+                             v: float, w: float, dt: float) -> tuple[float, float]:
+    """(r, b) of _SlipAdaptiveQ over one step: a0, a1 the neighbour's pose in this
+    axle's frame at t_{k-1} and t_k, (v, w) this axle's velocity over the step; r the
+    neighbour's implied lateral velocity (0 for two axles rolling without slip),
+    b = x cos(phi) + y sin(phi) its sensitivity to an error in w (at the midpoint)."""
+    x, y, p = ((u + t) / 2.0 for u, t in zip(a1, a0))
+    r = (-math.sin(p) * ((a1[0] - a0[0]) / dt + v - w * y)
+         + math.cos(p) * ((a1[1] - a0[1]) / dt + w * x))
+    return r, x * math.cos(p) + y * math.sin(p)
+
+
+class _SlipAdaptiveQ(NaxleSensorFusion):
+    """A candidate, measured, not built (docs/results.md "N axles"): heading process
+    noise inflated while this axle's odometry disagrees with a segment's RPS.
+
+    With q = (x, y, phi) the neighbour's pose in this axle's frame, this axle moving
+    at (v, omega) (its encoders) and the neighbour rolling without side slip, the
+    relative kinematics x' = v_n cos phi - v + omega y, y' = v_n sin phi - omega x
+    leave one consistency residual, the neighbour's implied lateral velocity
+        r = -sin(phi) (x' + v - omega y) + cos(phi) (y' + omega x),
+    which an odometry error (dv, domega) moves by -sin(phi) dv + b domega,
+    b = x cos(phi) + y sin(phi) (about +-L). Its mean over WINDOW steps, r_bar, has
+    the variance 2 (Sigma_xx + Sigma_yy) / (WINDOW dt)^2 from the RPS noise (the
+    differences of z telescope); the excess over GATE times that, attributed to the
+    heading rate, is added to this step's heading process noise,
+    (r_bar^2 - GATE var) dt^2 / b^2 (covariance matching), the larger over the sides."""
+
+    WINDOW, GATE = 10, 9.0
+
+    def reset(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+        super().reset(*args, **kwargs)
+        self._window = {side: [] for side in self.sides}
+
+    def step(self, dt, inputs=None):  # type: ignore[no-untyped-def]
+        theta_prev, rps_prev = self.ekf.theta_prev, self._rps_prev
+        out = super().step(dt, inputs)
+        wl = (self._inputs["theta_left"] - theta_prev[0]) / dt
+        wr = (self._inputs["theta_right"] - theta_prev[1]) / dt
+        rl, rr = self.odometry_wheel_radius_left, self.odometry_wheel_radius_right
+        v = (rr * wr + rl * wl) / 2.0
+        w = (rr * wr - rl * wl) / (2.0 * self.odometry_half_axle_length)
+        q = 0.0
+        for side in (self.sides if rps_prev is not None else ()):
+            z1, cov = self._rps_prev[side]
+            a1 = _neighbour_in_own_frame(z1, side)
+            a0 = _neighbour_in_own_frame(rps_prev[side][0], side)
+            r, b = rps_consistency_residual(a0, a1, v, w, dt)
+            window = self._window[side]
+            window.append(r)
+            if len(window) > self.WINDOW:
+                window.pop(0)
+            if len(window) == self.WINDOW:
+                r_bar = sum(window) / self.WINDOW
+                excess = r_bar * r_bar - self.GATE * 2.0 * (cov[0] + cov[3]) / (self.WINDOW * dt) ** 2
+                b = max(abs(b), 0.5 * math.hypot(a1[0], a1[1]))
+                if excess > 0.0:
+                    q = max(q, excess * dt * dt / (b * b))
+        if q > 0.0:
+            P = list(self.ekf._P)
+            P[9] += q
+            self.ekf._P = tuple(P)
+            out["ekf_P33"] = self._out["ekf_P33"] = P[9]
+        return out
 
 
 def slip_free_encoders(x: np.ndarray, y: np.ndarray, phi: np.ndarray, rolling_radius: float,
@@ -82,11 +159,11 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 
 
 def replay(run: Path, od: bool = False, ekf_covariance: bool = False,
-           slip_free: tuple[int, ...] = ()
+           slip_free: tuple[int, ...] = (), slip_q: bool = False
            ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
     """(the recorded columns, the replayed poses [row, axle, (x, y, phi)], the
     reported pose covariances [row, axle, 6]); slip_free: the axles whose encoders
-    are replaced by slip_free_encoders."""
+    are replaced by slip_free_encoders; slip_q: the candidate _SlipAdaptiveQ."""
     cols = dict(read_timeseries(timeseries_path(run)))
     info = json.loads((run / "run.json").read_text())
     inst = info["scenario"]["instances"]
@@ -95,7 +172,7 @@ def replay(run: Path, od: bool = False, ekf_covariance: bool = False,
     n = 0
     while f"S{n + 1}" in inst:
         n += 1
-    cls = _EkfCovarianceKept if ekf_covariance else NaxleSensorFusion
+    cls = _EkfCovarianceKept if ekf_covariance else (_SlipAdaptiveQ if slip_q else NaxleSensorFusion)
     cores = []
     for j in range(1, n + 1):
         p = inst[f"S{j}"]["parameters"]
@@ -133,14 +210,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="inner axles report their EKF's covariance (before docs/naxle.md 7)")
     ap.add_argument("--slip-free", default="", metavar="J,..",
                     help="these axles' wheels roll without slip (their encoders from the plant's poses)")
+    ap.add_argument("--slip-q", action="store_true",
+                    help="the candidate: heading process noise from the RPS consistency residual")
     ap.add_argument("--times", default="1,5,8,10,20,60", help="instants to print [s]")
     a = ap.parse_args(argv)
     slip_free = tuple(int(j) for j in a.slip_free.split(",") if j.strip())
-    cols, est, cov = replay(a.run, a.od, a.ekf_covariance, slip_free)
+    cols, est, cov = replay(a.run, a.od, a.ekf_covariance, slip_free, a.slip_q)
     n = est.shape[1]
     true = np.stack([np.stack([cols[f"plant.axle{j}.{q}"] for q in ("x", "y", "phi")], -1)
                      for j in range(1, n + 1)], 1)
-    if not (a.od or a.ekf_covariance or slip_free):
+    if not (a.od or a.ekf_covariance or slip_free or a.slip_q):
         rec = np.stack([np.stack([cols[f"S{j}.{q}_s"] for q in ("x", "y", "phi")], -1)
                         for j in range(1, n + 1)], 1)
         print(f"largest |replayed - recorded| estimate: {np.abs(est - rec).max():.3g}")

@@ -75,3 +75,38 @@ def test_a_four_axle_chain_at_rest_carries_its_weight(loads_tool):
     loads, mass = _at_rest(loads_tool, 4)
     assert len(loads) == 8
     assert sum(loads) == pytest.approx(mass * G, rel=0.01)
+
+
+def _relative(own: tuple[float, float, float], other: tuple[float, float, float]):
+    """other's pose in own's frame (by hand)."""
+    dx, dy = other[0] - own[0], other[1] - own[1]
+    c, s = math.cos(own[2]), math.sin(own[2])
+    return (c * dx + s * dy, -s * dx + c * dy, other[2] - own[2])
+
+
+def test_the_rps_consistency_residual_is_zero_for_rolling_and_b_times_an_odometry_error():
+    """Two axles rolling without slip on one circle (radius 1.2 m, the neighbour a
+    chord of 0.45 m ahead, R's speed 0.15 m/s): the neighbour's implied lateral velocity
+    is 0 (their relative pose is constant, and v - w y = w rho cos(theta) against
+    w x = w rho sin(theta) cancel along the neighbour's normal); an error dw in this
+    axle's yaw rate moves it by b dw with b = x cos(theta) + y sin(theta) = rho sin(theta),
+    an error dv by -sin(theta) dv (theta = 2 asin(c / 2 rho), the arc between the axles)."""
+    replay = _load("naxle_fusion_replay")
+    rho, chord, v, dt = 1.2, 0.45, 0.15, 0.01
+    w = v / rho
+    theta = 2.0 * math.asin(chord / (2.0 * rho))          # the arc angle between the axles
+
+    def pose(angle: float) -> tuple[float, float, float]:  # on the circle, centre (0, rho)
+        return (rho * math.sin(angle), rho * (1.0 - math.cos(angle)), angle)
+
+    a0 = _relative(pose(0.0), pose(theta))
+    a1 = _relative(pose(w * dt), pose(theta + w * dt))
+    r, b = replay.rps_consistency_residual(a0, a1, v, w, dt)
+    assert abs(r) < 1e-9
+    # the neighbour in own frame: x = rho sin(theta), y = rho (1 - cos(theta)), phi = theta
+    b_hand = rho * math.sin(theta)
+    assert b == pytest.approx(b_hand, rel=1e-12)
+    r2, _ = replay.rps_consistency_residual(a0, a1, v, w + 0.3, dt)
+    assert r2 == pytest.approx(b_hand * 0.3, rel=1e-9)
+    r3, _ = replay.rps_consistency_residual(a0, a1, v + 0.1, w, dt)
+    assert r3 == pytest.approx(-math.sin(theta) * 0.1, rel=1e-9)
