@@ -172,6 +172,11 @@ def replay(run: Path, od: bool = False, ekf_covariance: bool = False,
     n = 0
     while f"S{n + 1}" in inst:
         n += 1
+    missing = [c for j in range(1, n + 1) for c in (f"plant.axle{j}.theta_left", f"plant.axle{j}.x")
+               if c not in cols]
+    if missing:
+        raise SystemExit(f"{run}: the run did not record {missing[0]} (and {len(missing) - 1} more); "
+                         f"replay a `cfmmr run` folder (a campaign records its summary's signals only)")
     cls = _EkfCovarianceKept if ekf_covariance else (_SlipAdaptiveQ if slip_q else NaxleSensorFusion)
     cores = []
     for j in range(1, n + 1):
