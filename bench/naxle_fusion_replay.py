@@ -167,8 +167,6 @@ def replay(run: Path, od: bool = False, ekf_covariance: bool = False,
     cols = dict(read_timeseries(timeseries_path(run)))
     info = json.loads((run / "run.json").read_text())
     inst = info["scenario"]["instances"]
-    if slip_free:
-        _make_slip_free(cols, list(slip_free), inst["plant"]["parameters"].get("terrain", "carpet"))
     n = 0
     while f"S{n + 1}" in inst:
         n += 1
@@ -177,6 +175,11 @@ def replay(run: Path, od: bool = False, ekf_covariance: bool = False,
     if missing:
         raise SystemExit(f"{run}: the run did not record {missing[0]} (and {len(missing) - 1} more); "
                          f"replay a `cfmmr run` folder (a campaign records its summary's signals only)")
+    bad = [j for j in slip_free if not 1 <= j <= n]
+    if bad:
+        raise SystemExit(f"--slip-free: axle {bad[0]} is not one of the run's axles 1..{n}")
+    if slip_free:
+        _make_slip_free(cols, list(slip_free), inst["plant"]["parameters"].get("terrain", "carpet"))
     cls = _EkfCovarianceKept if ekf_covariance else (_SlipAdaptiveQ if slip_q else NaxleSensorFusion)
     cores = []
     for j in range(1, n + 1):
