@@ -7,7 +7,8 @@ refuses exactly what the FMU would refuse at initialization, but with the
 file and line (tests/orchestrator/test_validate_values.py):
 
 * CfmmrPlant ``terrain``: one of components.parameters.TERRAINS; ``contact``: one of
-  plant.model.CONTACT_MODES; ``shear_deformation_modulus`` only with a soil (a sand
+  plant.model.CONTACT_MODES; ``shear_deformation_modulus`` and
+  ``lateral_shear_deformation_modulus`` only with a soil (a sand
   terrain and contact = soil);
 * CfmmrPlant and SensorFusion ``gauge_positions``: comma-separated, strictly
   increasing arc fractions s_j/L in [0, 1] (on the frame), one per strain variable
@@ -67,24 +68,33 @@ def check_contact(scenario: "Scenario", inst: str, md: Any) -> list[Problem]:
     return _one_of(scenario, inst, md, "contact", "contact model", CONTACT_MODES)
 
 
+#: the plant's parameters that only a soil has (a Bekker soil under contact = soil)
+SOIL_PARAMETERS = ("shear_deformation_modulus", "lateral_shear_deformation_modulus")
+
+
 def check_soil_parameter(scenario: "Scenario", inst: str, md: Any) -> list[Problem]:
-    """``shear_deformation_modulus`` (non-zero) needs a soil to change: a terrain with
-    a Bekker soil and contact = soil (plant.CfmmrPlant refuses it otherwise)."""
+    """``shear_deformation_modulus`` and ``lateral_shear_deformation_modulus``
+    (non-zero) need a soil to change: a terrain with a Bekker soil and contact = soil
+    (plant.CfmmrPlant refuses them otherwise); one problem per parameter set."""
     from ..plant.model import uses_soil_law
     from ..plant.soil import TERRAIN_SURFACES, BekkerSoil
 
-    value, given = _value(scenario, inst, md, "shear_deformation_modulus")
-    if not given or value in (0, 0.0) or isinstance(value, bool) or not isinstance(value, (int, float)):
-        return []
     terrain, _ = _value(scenario, inst, md, "terrain")
     contact, _ = _value(scenario, inst, md, "contact")
     if uses_soil_law(contact, terrain) and isinstance(TERRAIN_SURFACES.get(terrain), BekkerSoil):
         return []
     soils = sorted(t for t, s in TERRAIN_SURFACES.items() if isinstance(s, BekkerSoil))
-    return [scenario.problem("error", f"instances.{inst}.parameters.shear_deformation_modulus",
-                             f"{inst}.shear_deformation_modulus is a soil's; terrain {terrain!r} with "
-                             f"contact {contact!r} has none",
-                             f"set contact = \"soil\" and terrain one of {', '.join(soils)}, or drop it")]
+    problems = []
+    for name in SOIL_PARAMETERS:
+        value, given = _value(scenario, inst, md, name)
+        if not given or value in (0, 0.0) or isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        problems.append(scenario.problem("error", f"instances.{inst}.parameters.{name}",
+                                         f"{inst}.{name} is a soil's; terrain {terrain!r} with "
+                                         f"contact {contact!r} has none",
+                                         f"set contact = \"soil\" and terrain one of {', '.join(soils)}, "
+                                         "or drop it"))
+    return problems
 
 
 def check_gauge_positions(scenario: "Scenario", inst: str, md: Any) -> list[Problem]:

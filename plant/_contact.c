@@ -47,6 +47,7 @@ enum param {
     P_LOAD_GAIN, P_INV_EXPONENT, P_N1, P_RESISTANCE_GAIN, P_TAN_PHI, P_COHESION_WIDTH, P_INV_K,
     P_MU, P_CS, P_CRR, P_KN,
     P_H, P_SLIP_SINKAGE,   /* physics step [s]; slip-sinkage on (1) or off (0) */
+    P_RHO,                 /* K / K_y: the lateral shear displacement's weight (1: isotropic) */
     P_COUNT
 };
 
@@ -181,7 +182,10 @@ static void wheel_law(const double *P, const wheel_state *st, double *hist, doub
     const double hb = h * 2.0 * Vt / length;
     jx = (jx + h * u) / (1.0 + hb);
     jy = (jy + h * wy) / (1.0 + hb);
-    const double J = sqrt(jx * jx + jy * jy);
+    /* Soil: the shear of the scaled displacement (j_x, rho j_y), along it. */
+    const double rho = soil ? P[P_RHO] : 1.0;
+    const double rjy = rho * jy;
+    const double J = soil ? sqrt(jx * jx + rjy * rjy) : sqrt(jx * jx + jy * jy);
     double cap, resist, secant;
     if (soil) {
         const double inv_K = P[P_INV_K];
@@ -201,8 +205,9 @@ static void wheel_law(const double *P, const wheel_state *st, double *hist, doub
     }
     double den = 1.0 + hb + h * hk_x * secant;
     double fx = secant * (jx + h * (2.0 * u - hs[2] + hk_x * hs[4])) / den;
-    den = 1.0 + hb + h * hk_y * secant;
-    double fy = secant * (jy + h * (2.0 * wy - hs[3] + hk_y * hs[5])) / den;
+    const double lateral = soil ? secant * rho : secant;
+    den = 1.0 + hb + h * hk_y * lateral;
+    double fy = lateral * (jy + h * (2.0 * wy - hs[3] + hk_y * hs[5])) / den;
     const double mag2 = fx * fx + fy * fy;
     if (mag2 > cap * cap) {
         const double scale = cap / sqrt(mag2);

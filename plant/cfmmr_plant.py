@@ -152,6 +152,7 @@ class CfmmrPlant:
                  parameters: Parameters = DEFAULT,
                  contact: str | None = None,
                  shear_deformation_modulus: float | None = None,
+                 lateral_shear_deformation_modulus: float | None = None,
                  strain_gain_error: float = GaugeErrors.gain,
                  strain_offset: float = GaugeErrors.offset,
                  strain_drift: float = GaugeErrors.drift,
@@ -215,6 +216,17 @@ class CfmmrPlant:
                                  f"contact = soil); terrain {self.terrain.name!r} with contact "
                                  f"{model.contact!r} has none")
             self.surface = replace(self.surface, K=k)
+        if lateral_shear_deformation_modulus is not None:
+            # A lateral K_y of its own (plant/soil.py BekkerSoil.K_y); none: K sideways too.
+            k = _check_real("lateral_shear_deformation_modulus", lateral_shear_deformation_modulus)
+            if k <= 0:
+                raise ValueError("lateral_shear_deformation_modulus must be positive, got "
+                                 f"{lateral_shear_deformation_modulus!r}")
+            if not isinstance(self.surface, BekkerSoil):
+                raise ValueError(f"lateral_shear_deformation_modulus is a soil's (terrain sand or sand_rock "
+                                 f"with contact = soil); terrain {self.terrain.name!r} with contact "
+                                 f"{model.contact!r} has none")
+            self.surface = replace(self.surface, K_y=k)
         if pressure_sinkage is not None:
             # A diameter-dependent pressure-sinkage law instead of Bekker's (plant/soil.py).
             if not isinstance(pressure_sinkage, DiameterSinkage) or not isinstance(self.surface, BekkerSoil):

@@ -108,6 +108,10 @@ class WheelTerrainContact:
         else:
             stiffness = surface.normal_stiffness
         self.normal_damping = 2.0 * NORMAL_DAMPING_RATIO * math.sqrt(stiffness * share)
+        # rho = K / K_y: the lateral shear displacement's weight against the
+        # longitudinal one (1: one modulus in every direction; carpet: 1)
+        self.lateral_ratio = (surface.K / surface.K_y if isinstance(surface, BekkerSoil)
+                              and surface.K_y is not None else 1.0)
         self.native = _native is not None
         self._params = self._native_params()
         for link in self.wheel_links:
@@ -128,7 +132,7 @@ class WheelTerrainContact:
                     surf.rolling_resistance, surf.normal_stiffness)
         values = (soil[0], self.radius, self.v0, self.h * self.k_x, self.h * self.k_y,
                   self.normal_damping, self.max_load) + soil[1:] + (
-                  self.h, 1.0 if self.slip_sinkage else 0.0)
+                  self.h, 1.0 if self.slip_sinkage else 0.0, self.lateral_ratio)
         return array("d", values)
 
     def reset(self) -> None:
@@ -198,6 +202,7 @@ class WheelTerrainContact:
             inv_exponent = 1.0 / exponent
             resistance_gain, tan_phi, cohesion_width = ws.resistance_gain, ws.tan_phi, surf.c * ws.width
             inv_K = 1.0 / surf.K
+            rho = self.lateral_ratio
         else:
             mu, c_s, c_rr = surf.mu, surf.slip_stiffness, surf.rolling_resistance
             k_n = surf.normal_stiffness
@@ -264,7 +269,13 @@ class WheelTerrainContact:
             # (backward Euler of dj/dt = w - beta j).
             jx = (jx + h * u) / (1.0 + hb)
             jy = (jy + h * wy) / (1.0 + hb)
-            J = sqrt(jx * jx + jy * jy)
+            if ws is not None:
+                # The shear of the scaled displacement (j_x, rho j_y), along it: the
+                # lateral stiffness is rho times the longitudinal (rho = 1: |j|).
+                rjy = rho * jy
+                J = sqrt(jx * jx + rjy * rjy)
+            else:
+                J = sqrt(jx * jx + jy * jy)
             if ws is not None:
                 cap = cohesion_width * length + W * tan_phi        # H_max = c A + W tan phi
                 resist = resistance_gain * z ** n1          # the rut of the slip-sinkage
@@ -282,8 +293,9 @@ class WheelTerrainContact:
             # plant/contact.py docstring): F = c j_{n+1}.
             den = 1.0 + hb + h * hk_x * secant
             fx = secant * (jx + h * (2.0 * u - hist[i + 2] + hk_x * hist[i + 4])) / den
-            den = 1.0 + hb + h * hk_y * secant
-            fy = secant * (jy + h * (2.0 * wy - hist[i + 3] + hk_y * hist[i + 5])) / den
+            lateral = secant * rho if ws is not None else secant
+            den = 1.0 + hb + h * hk_y * lateral
+            fy = lateral * (jy + h * (2.0 * wy - hist[i + 3] + hk_y * hist[i + 5])) / den
             mag2 = fx * fx + fy * fy
             if mag2 > cap * cap:
                 scale = cap / sqrt(mag2)

@@ -17,7 +17,10 @@ Wong, Theory of Ground Vehicles, ch. 2.2-2.4 and 4.1):
   integral H = b int_0^l tau dx = (c A + W tan phi)(1 - K / (S l)(1 - exp(-S l / K)));
   S = |(s, s_y)| is the magnitude of the slip vector (longitudinal slip ratio s,
   lateral s_y = -v_y / V), and the shear acts along (s, s_y) (the lateral shear
-  displacement j_y = s_y x of Ishigami et al., J. Field Robotics 24(3), 2007);
+  displacement j_y = s_y x of Ishigami et al., J. Field Robotics 24(3), 2007), with
+  the one modulus K in both directions unless a lateral K_y is given: then the
+  shear is that of the scaled displacement (j_x, (K / K_y) j_y), along it
+  (`BekkerSoil.K_y`; plant/contact.py);
 * compaction resistance R = b int_0^z0 k z^n dz = b k z0^(n+1) / (n + 1),
   k = k_c / b + k_phi (Bekker; Wong 4.1), opposing the rolling direction;
 * drawbar pull DP = H s / S - R, lateral force F_y = H s_y / S, resisting torque
@@ -82,9 +85,12 @@ class BekkerSoil:
     K: float            # shear deformation modulus [m]
     source: str
     sinkage: DiameterSinkage | None = None   # None: Bekker's k_c, k_phi, n
+    # lateral shear deformation modulus K_y [m]; None: K in every direction (the
+    # sources measure K along the direction of travel only)
+    K_y: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("n", "k_c", "k_phi", "K"):
+        for name in ("n", "k_c", "k_phi", "K") + (("K_y",) if self.K_y is not None else ()):
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0:
                 raise ValueError(f"BekkerSoil {self.name}: {name} must be positive, got {value!r}")

@@ -294,6 +294,30 @@ def test_a_soil_parameter_without_a_soil_is_refused_at_its_line(tmp_path, monkey
     assert scenario.instances["plant"].parameters["shear_deformation_modulus"] == 0.002
 
 
+def test_both_soil_moduli_without_a_soil_are_refused_each_at_its_line(tmp_path, monkeypatch, contract_mds):
+    monkeypatch.chdir(tmp_path)
+    write("k.toml", """
+        extends = "builtin:default"
+        [instances.plant.parameters]
+        shear_deformation_modulus = 0.002
+        lateral_shear_deformation_modulus = 0.005
+    """)
+    assert errors_of("k.toml", model_descriptions=contract_mds) == [
+        f"k.toml:{line}: instances.plant.parameters.{name}: plant.{name} "
+        "is a soil's; terrain 'carpet' with contact 'auto' has none (hint: set contact = \"soil\" and "
+        "terrain one of sand, sand_rock, or drop it)"
+        for line, name in ((3, "shear_deformation_modulus"), (4, "lateral_shear_deformation_modulus"))]
+    write("ok.toml", """
+        extends = "builtin:default"
+        [instances.plant.parameters]
+        terrain = "sand"
+        contact = "soil"
+        lateral_shear_deformation_modulus = 0.005
+    """)
+    scenario = load_scenario("ok.toml", model_descriptions=contract_mds)      # no ScenarioError
+    assert scenario.instances["plant"].parameters["lateral_shear_deformation_modulus"] == 0.005
+
+
 def test_a_plant_decimation_or_a_short_last_step_off_the_physics_grid_is_refused(tmp_path, monkeypatch,
                                                                                  contract_mds):
     monkeypatch.chdir(tmp_path)

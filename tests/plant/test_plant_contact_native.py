@@ -59,6 +59,17 @@ def test_c_law_gives_the_python_laws_bits_for_a_chain_of_three_axles():
     assert c_outs == py_outs
 
 
+def test_c_law_gives_the_python_laws_bits_with_a_lateral_modulus_of_its_own():
+    _native_or_skip()
+    c_outs, c_contacts = _drive("sand", True, 300, lateral_shear_deformation_modulus=0.005)
+    py_outs, py_contacts = _drive("sand", False, 300, lateral_shear_deformation_modulus=0.005)
+    assert c_contacts == py_contacts
+    assert c_outs == py_outs
+    # and the modulus acts: the isotropic sand's side forces are not these
+    _, iso_contacts = _drive("sand", True, 300)
+    assert [w["lateral_force"] for w in iso_contacts[-1]] != [w["lateral_force"] for w in c_contacts[-1]]
+
+
 def test_c_law_refuses_malformed_arguments():
     _native_or_skip()
     from array import array

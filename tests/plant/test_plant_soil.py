@@ -10,7 +10,7 @@ from scipy.integrate import quad
 from plant_helpers import DT, L, P, R_W, SLIPS, odometry_error, torques
 from cfmmr.plant import CfmmrPlant
 from cfmmr.plant._pybullet import pb
-from cfmmr.plant.soil import LETE_SAND
+from cfmmr.plant.soil import LETE_SAND, TERRAIN_SURFACES
 
 B = P.geometry.wheel_width
 G = 9.81
@@ -39,14 +39,16 @@ def _slip_sinkage(s: float) -> float:
     return (1 + i) / (1 - 0.5 * i)
 
 
-def _reference(soil, load: float, s: float, s_y: float = 0.0) -> tuple[float, float, float]:
+def _reference(soil, load: float, s: float, s_y: float = 0.0, rho: float = 1.0) -> tuple[float, float, float]:
     """(drawbar pull, lateral force, resisting torque) by quadrature of the stresses:
     normal pressure W / (b l) over the contact length l of the slip-sunk wheel,
     Janosi-Hanamoto shear (c + p tan phi)(1 - exp(-S x / K)), Bekker pressure
-    k z^n over the sinkage."""
+    k z^n over the sinkage; with a lateral modulus K_y = K / rho the slip vector is
+    (s, rho s_y) and the shear acts along it."""
     z0 = _bekker_z0(soil, load) * _slip_sinkage(s)
     length = math.sqrt(2 * R_W * z0 - z0 * z0)
     p = load / (B * length)
+    s_y = rho * s_y
     S = math.hypot(s, s_y)
     tau = lambda x: (soil.c + p * math.tan(soil.phi)) * (1 - math.exp(-S * x / soil.K))
     shear = B * quad(tau, 0.0, length)[0]
@@ -140,6 +142,34 @@ def test_slip_angle_gives_the_predicted_lateral_force(beta_deg, slip):
         assert w["lateral_force"] < 0                   # against the side-slip (+y)
         assert w["lateral_force"] == pytest.approx(lateral, rel=0.05)
         assert w["drawbar_pull"] == pytest.approx(pull, rel=0.05, abs=0.01)
+
+
+@pytest.mark.parametrize("beta_deg, slip", [(5.0, 0.0), (10.0, 0.3)])
+def test_a_lateral_shear_modulus_softens_the_side_force_as_the_integrals_say(beta_deg, slip):
+    # lateral_shear_deformation_modulus K_y = 4 K: the shear of the slip vector
+    # (s, s_y K / K_y), along it; the same held side-slip gives the quadrature's
+    # smaller lateral force.
+    v, beta = 0.1, math.radians(beta_deg)
+    v_x = v * math.cos(beta)
+    wheel_rate = v_x / (R_W * (1 - slip))
+    k_y = 4 * TERRAIN_SURFACES["sand"].K
+    with CfmmrPlant(contact="soil", terrain="sand", x0=0.0, y0=0.0,
+                    lateral_shear_deformation_modulus=k_y) as plant:
+        wheels = _hold(plant, v, wheel_rate, beta)
+        soil = plant.surface
+        headings = [plant.outputs()[f"axle{i}.phi"] for i in (1, 1, 2, 2)]
+    assert soil.K_y == k_y and soil.K == TERRAIN_SURFACES["sand"].K      # only K_y changes
+    for w, phi in zip(wheels, headings):
+        s_y = -v * math.sin(beta - phi) / (R_W * wheel_rate)
+        pull, lateral, _ = _reference(soil, w["load"], slip, s_y, rho=soil.K / k_y)
+        _, isotropic, _ = _reference(soil, w["load"], slip, s_y)
+        assert w["lateral_force"] == pytest.approx(lateral, rel=0.05)
+        assert abs(w["lateral_force"]) < 0.8 * abs(isotropic)
+        assert w["drawbar_pull"] == pytest.approx(pull, rel=0.05, abs=0.01)
+    with pytest.raises(ValueError, match="lateral_shear_deformation_modulus must be positive"):
+        CfmmrPlant(contact="soil", terrain="sand", lateral_shear_deformation_modulus=-1e-3)
+    with pytest.raises(ValueError, match="terrain 'carpet' with contact 'soil' has none"):
+        CfmmrPlant(contact="soil", terrain="carpet", lateral_shear_deformation_modulus=k_y)
 
 
 @pytest.mark.parametrize("K", [0.002, 0.03])

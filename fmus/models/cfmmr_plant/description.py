@@ -44,6 +44,10 @@ _PARAMETERS: tuple[Variable, ...] = (
           "Janosi-Hanamoto shear deformation modulus K of the sand under the soil law; "
           "0 = the published value of the terrain's soil (docs/plant.md)",
           contract=False, omit_if=0.0, min=0.0),
+    param("lateral_shear_deformation_modulus", "Real", 0.0, "m",
+          "Janosi-Hanamoto shear deformation modulus K_y of the sand sideways under the soil law; "
+          "0 = the same as the longitudinal K (docs/plant.md)",
+          contract=False, omit_if=0.0, min=0.0),
     # The strain-gauge chain's errors: the defaults of plant/gauge_errors.py's
     # GaugeErrors (written out: importing the plant here would need pybullet;
     # tests/plant/test_plant_gauge_errors.py checks they agree).
