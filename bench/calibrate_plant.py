@@ -11,6 +11,10 @@
   K       (a study, not adopted) the sand's shear deformation modulus against
           test 6's E (odometry only on sand: 21.6 cm): the fit lands 2.5 times below
           the small-scale literature band, and tests 5 and 7 then miss (docs/results.md).
+  K_y     the sand's lateral shear deformation modulus (no source measures it; the
+          plant's default is K sideways too) against test 6's E: the lateral shear's
+          yaw resistance is what makes odometry drift on sand (docs/results.md, "Why
+          tests 3 and 6 miss"), and K_y leaves the longitudinal law as published.
 
 Every other Table I cell stays a held-out prediction (docs/results.md).
 
@@ -21,7 +25,7 @@ the fitted value; the value used by the plant is written, rounded, into
 plant/soil.py by hand, with this fit.
 
 Run from the repository root (about 12 s per trial on a busy 2-core machine):
-    .venv/bin/python bench/calibrate_plant.py [--scalar carpet|K] [--trials 2] [--grid ...]
+    .venv/bin/python bench/calibrate_plant.py [--scalar carpet|K|K_y] [--trials 2] [--grid ...]
                                               [--out runs/calibrate]
 """
 from __future__ import annotations
@@ -38,6 +42,7 @@ from pathlib import Path
 SCALARS = {
     "carpet": ("carpet_rolling_radius_deficit", 1, "E_s [m]", 0.098, "1,2,3,4"),
     "K": ("shear_deformation_modulus", 6, "E [m]", 0.216, "0.15,0.2,0.3,0.4,0.515"),
+    "K_y": ("lateral_shear_deformation_modulus", 6, "E [m]", 0.216, "2.06,3.5,5.15,8,12"),
 }
 
 

@@ -167,12 +167,22 @@ SMALL_SCALE_K_BAND = (0.515e-3, 0.685e-3)
 # c A + W tan phi at 100 % slip. Not calibrated: fitting K to Table I test 6's E
 # instead would need K = 0.20 mm (bench/calibrate_plant.py --scalar K), and then
 # tests 5 and 7 fall to E = 1.9 cm (docs/results.md).
+#
+# Its lateral modulus K_y is the plant's second declared calibration (docs/results.md,
+# "The declared calibrations"): none of the sources measures K sideways, so K_y was
+# fitted to Table I test 6's E (odometry only on sand, 21.6 cm), the cell whose error
+# the lateral shear's yaw resistance drives (docs/results.md, "Why tests 3 and 6
+# miss"): `bench/calibrate_plant.py --scalar K_y`, 2 trials per value on 2026-12-24,
+# K_y = 2.06 / 3.5 / 5.15 / 8 / 12 mm gave E = 36.7 / 29.1 / 24.0 / 19.0 / 15.5 cm,
+# fit 6.34 mm: K_y = 6.3 mm, 12 times K. That anisotropy is a fit, not a measurement.
+SAND_LATERAL_SHEAR_MODULUS = 6.3e-3
 SMALL_WHEEL_SAND = BekkerSoil(
     "small_wheel_sand", n=0.79, k_c=102e3, k_phi=5301e3, c=1.3e3, phi=math.radians(31.1),
-    K=SMALL_SCALE_K_BAND[0],
+    K=SMALL_SCALE_K_BAND[0], K_y=SAND_LATERAL_SHEAR_MODULUS,
     source="n, k_c, k_phi, c, phi: Wong, Theory of Ground Vehicles, Table 2.3 (LETE sand); "
            "K = 0.515 mm: light-vehicle dry sand set of github.com/melanz/wheel-soil "
-           "(Jayakumar et al., J. Terramechanics 54, 2014, co-author); band 0.515-0.685 mm")
+           "(Jayakumar et al., J. Terramechanics 54, 2014, co-author); band 0.515-0.685 mm; "
+           "K_y = 6.3 mm: calibrated against Table I test 6's E (bench/calibrate_plant.py --scalar K_y)")
 
 # Carpet: mu = 0.9 and c_rr = 0.016 are the plant's carpet values (rubber on carpet,
 # docs/plant-pybullet.md 2; c_rr = 1 mm rolling-friction arm / r_w). The creep

@@ -138,7 +138,7 @@ def test_slip_angle_gives_the_predicted_lateral_force(beta_deg, slip):
         # The shear state averages the slip over its relaxation time l / 2V (60 ms),
         # while the heading keeps turning: 3e-3 of the slip.
         assert w["slip_y"] == pytest.approx(s_y, rel=3e-3)
-        pull, lateral, _ = _reference(soil, w["load"], slip, s_y)
+        pull, lateral, _ = _reference(soil, w["load"], slip, s_y, rho=soil.K / (soil.K_y or soil.K))
         assert w["lateral_force"] < 0                   # against the side-slip (+y)
         assert w["lateral_force"] == pytest.approx(lateral, rel=0.05)
         assert w["drawbar_pull"] == pytest.approx(pull, rel=0.05, abs=0.01)
