@@ -171,8 +171,8 @@ SMALL_SCALE_K_BAND = (0.515e-3, 0.685e-3)
 # Its lateral modulus K_y is the plant's second declared calibration (docs/results.md,
 # "The declared calibrations"): none of the sources measures K sideways, so K_y was
 # fitted to Table I test 6's E (odometry only on sand, 21.6 cm), the cell whose error
-# the lateral shear's yaw resistance drives (docs/results.md, "Why tests 3 and 6
-# miss"): `bench/calibrate_plant.py --scalar K_y`, 2 trials per value on 2026-12-24,
+# the lateral shear's yaw resistance drives (docs/results.md, "What made test 6
+# fail"): `bench/calibrate_plant.py --scalar K_y`, 2 trials per value on 2026-12-24,
 # K_y = 2.06 / 3.5 / 5.15 / 8 / 12 mm gave E = 36.7 / 29.1 / 24.0 / 19.0 / 15.5 cm,
 # fit 6.34 mm: K_y = 6.3 mm, 12 times K. That anisotropy is a fit, not a measurement.
 SAND_LATERAL_SHEAR_MODULUS = 6.3e-3

@@ -1,4 +1,5 @@
-"""The numbers behind Table I's two misses (docs/results.md, "Why tests 3 and 6 miss"),
+"""The numbers behind Table I's misses (docs/results.md, "Why test 3 misses, and what
+made test 6 fail"),
 from a campaign of tests 1, 3, 5 and 6 run with every signal recorded:
 
     cfmmr campaign table1 --tests 1,3,5,6 --trials 2 --workers 2 --record all --out runs/misses
