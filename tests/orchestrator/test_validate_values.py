@@ -272,28 +272,6 @@ def test_gauge_stations_must_match_the_strain_variables_at_their_line(tmp_path, 
         for line, inst in ((3, "S1"), (5, "plant"))]
 
 
-def test_a_soil_parameter_without_a_soil_is_refused_at_its_line(tmp_path, monkeypatch, contract_mds):
-    monkeypatch.chdir(tmp_path)
-    write("k.toml", """
-        extends = "builtin:default"
-        [instances.plant.parameters]
-        shear_deformation_modulus = 0.002
-    """)
-    assert errors_of("k.toml", model_descriptions=contract_mds) == [
-        "k.toml:3: instances.plant.parameters.shear_deformation_modulus: plant.shear_deformation_modulus "
-        "is a soil's; terrain 'carpet' with contact 'auto' has none (hint: set contact = \"soil\" and "
-        "terrain one of sand, sand_rock, or drop it)"]
-    write("ok.toml", """
-        extends = "builtin:default"
-        [instances.plant.parameters]
-        terrain = "sand"
-        contact = "soil"
-        shear_deformation_modulus = 0.002
-    """)
-    scenario = load_scenario("ok.toml", model_descriptions=contract_mds)      # no ScenarioError
-    assert scenario.instances["plant"].parameters["shear_deformation_modulus"] == 0.002
-
-
 def test_both_soil_moduli_without_a_soil_are_refused_each_at_its_line(tmp_path, monkeypatch, contract_mds):
     monkeypatch.chdir(tmp_path)
     write("k.toml", """
@@ -312,9 +290,11 @@ def test_both_soil_moduli_without_a_soil_are_refused_each_at_its_line(tmp_path, 
         [instances.plant.parameters]
         terrain = "sand"
         contact = "soil"
+        shear_deformation_modulus = 0.002
         lateral_shear_deformation_modulus = 0.005
     """)
     scenario = load_scenario("ok.toml", model_descriptions=contract_mds)      # no ScenarioError
+    assert scenario.instances["plant"].parameters["shear_deformation_modulus"] == 0.002
     assert scenario.instances["plant"].parameters["lateral_shear_deformation_modulus"] == 0.005
 
 
