@@ -6,7 +6,9 @@
         Parquet encodings considered (why byte-stream-split + zstd).
     .venv/bin/python bench/campaign/bench_campaign.py sweep --trials 200 --stop-time 10 [--on pool|dask-cluster]
         a sweep of N trials on a Dask LocalCluster of 2 worker processes that the
-        campaign starts (local:2; with --on dask-cluster, one started before the
+        campaign starts (local:2, its workers forked from the fork server started at
+        the clock's start, as `cfmmr campaign --dask local:N` does:
+        orchestrator/campaign_forkserver.py; with --on dask-cluster, one started before the
         clock, as a shared scheduler is; or, with --on pool, the campaign's process
         pool of 2 workers): wall time, per-trial
         overhead beyond the stepping loop (scheduling, FMU load, writing,
