@@ -8,7 +8,7 @@
  * Nothing here allocates a buffer: lines are parsed in the caller's bytearray and
  * formatted into the caller's preallocated one.
  *
- * dispatch(buf, cap, table, msg, now) -> (frames, frames without a handler, bytes used)
+ * dispatch(buf, cap, table, msg, now, fast=None) -> (frames, frames without a handler, bytes used)
  *   Every complete line of buf (a bytearray, not resized meanwhile: the buffer
  *   export forbids it), at most cap frames: a line holding BEL (an error reply) is
  *   skipped up to the BEL, acknowledgements and other replies are skipped, and
@@ -16,6 +16,24 @@
  *   can.Message msg (arbitration_id, is_extended_id, is_remote_frame, dlc, data as
  *   new bytes) and handed to table[arbitration_id](msg, now). A malformed frame
  *   line (not hex, DLC beyond 8, shorter than its DLC) raises ValueError.
+ *   fast (hil/feedback_block.py FeedbackBlock.fast_args): the cyclic feedback of the
+ *   ODrive axes decoded here, straight into the block's preallocated per-axis arrays,
+ *   with the steps and rounding of OdriveProfile.on_frame, accept_feedback and
+ *   AxisState.update_position: (ids, d, i, p, names, states), ids an int16 array of
+ *   2048 entries (an 11-bit id's slot * 4 + kind, kind 1 Encoder_Estimates, 2 Heartbeat;
+ *   -1 none), d / i / p the block's doubles, integers and parameters, names the
+ *   Axis_State names (dict), states the slots' AxisState objects. A frame this path
+ *   does not take as it is (a remote frame, a short one, a reading the bounds refuse,
+ *   an Axis_State without a name) goes to its Python handler, which stays the
+ *   reference (tests/hil/test_feedback_block.py compares the two bit for bit).
+ *
+ * health(d, i, p, plan, now, active, frozen, h, warn, high, valid, age, out) -> mask
+ *   Gateway._evaluate's per-axis work for the block's axes: plan a tuple of
+ *   (axis index, slot, conditioner); age[axis] = now - pos_time, valid[axis] (a list:
+ *   True / False), jump and rejected_now cleared, out[0] the largest age of an axis
+ *   with feedback; while active, bit axis of the mask is set where the Python checks
+ *   must run (stale, frozen, heartbeat lost, Axis_Error, not CLOSED_LOOP, saturated
+ *   too long): they name the fault, and a cycle without one runs no Python per axis.
  *
  * put_frame(out, n, arbitration_id, dlc, extended, data) -> end, or -1 if out is too short
  *   The SLCAN line "t" + 3 hex digits ("T" + 8) + the DLC digit + the first dlc
@@ -32,6 +50,7 @@
 #include <Python.h>
 #include <stdint.h>
 #include <string.h>
+#include <math.h>
 
 static PyObject *s_arbitration_id, *s_is_extended_id, *s_is_remote_frame, *s_dlc, *s_data;
 
@@ -64,15 +83,167 @@ static void malformed(const unsigned char *line, Py_ssize_t len)
     }
 }
 
+
+/* The FeedbackBlock layout (hil/feedback_block.py: the same constants). */
+enum { D_Q, D_QD, D_POS_TIME, D_PCT, D_R0, D_R1, D_HB_TIME, ND };
+enum { I_FB_COUNT, I_HB_COUNT, I_JUMP, I_REJ, I_HAS_RAW, I_RESETS, I_DRIVE_ERRORS, I_DRIVE_READY,
+       I_HB_ERR, I_HB_STATE, I_HB_PROC, I_HB_RX, NI };
+enum { P_K, P_MAX_SPEED, P_MAX_POS, P_JUMP_RAD, P_FB_TIMEOUT, P_HB_TIMEOUT, NP };
+#define FAST_IDS 2048
+#define AXIS_STATE_CLOSED_LOOP 8
+
+static PyObject *s_drive_status, *s_saturated_cycles;
+
+typedef struct {
+    Py_buffer ids, d, i, p;
+    int16_t *id;
+    double *dd, *pp;
+    long long *ii;
+    Py_ssize_t slots;
+    PyObject *names, *states;
+} Fast;
+
+static void fast_release(Fast *f)
+{
+    if (f->ids.obj) PyBuffer_Release(&f->ids);
+    if (f->d.obj) PyBuffer_Release(&f->d);
+    if (f->i.obj) PyBuffer_Release(&f->i);
+    if (f->p.obj) PyBuffer_Release(&f->p);
+}
+
+/* The block's three arrays, checked against each other (a hostile caller cannot
+ * make a slot index reach past them). */
+static int block_views(PyObject *d, PyObject *i, PyObject *p, Fast *f)
+{
+    if (PyObject_GetBuffer(d, &f->d, PyBUF_FORMAT) < 0) return -1;
+    if (PyObject_GetBuffer(i, &f->i, PyBUF_FORMAT) < 0) return -1;
+    if (PyObject_GetBuffer(p, &f->p, PyBUF_FORMAT) < 0) return -1;
+    if (f->d.itemsize != 8 || strcmp(f->d.format, "d") || f->p.itemsize != 8 || strcmp(f->p.format, "d")
+        || f->i.itemsize != 8 || (strcmp(f->i.format, "q") && strcmp(f->i.format, "l"))) {
+        PyErr_SetString(PyExc_TypeError, "feedback block: arrays of 'd', 'q' and 'd' expected");
+        return -1;
+    }
+    Py_ssize_t n = f->d.len / (8 * ND);
+    if (f->i.len / (8 * NI) < n) n = f->i.len / (8 * NI);
+    if (f->p.len / (8 * NP) < n) n = f->p.len / (8 * NP);
+    f->slots = n;
+    f->dd = (double *)f->d.buf;
+    f->ii = (long long *)f->i.buf;
+    f->pp = (double *)f->p.buf;
+    return 0;
+}
+
+static int fast_open(PyObject *fast, Fast *f)
+{
+    memset(f, 0, sizeof *f);
+    PyObject *ids, *d, *i, *p;
+    if (!PyTuple_Check(fast) || !PyArg_ParseTuple(fast, "OOOOO!O!", &ids, &d, &i, &p, &PyDict_Type, &f->names,
+                                                  &PyTuple_Type, &f->states)) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "dispatch: fast must be a tuple or None");
+        return -1;
+    }
+    if (PyObject_GetBuffer(ids, &f->ids, PyBUF_FORMAT) < 0) return -1;
+    if (f->ids.itemsize != 2 || strcmp(f->ids.format, "h") || f->ids.len != 2 * FAST_IDS) {
+        PyErr_SetString(PyExc_TypeError, "dispatch: fast ids must be an int16 array of 2048 entries");
+        return -1;
+    }
+    f->id = (int16_t *)f->ids.buf;
+    if (block_views(d, i, p, f) < 0) return -1;
+    if (PyTuple_GET_SIZE(f->states) < f->slots) f->slots = PyTuple_GET_SIZE(f->states);
+    return 0;
+}
+
+static uint32_t le32(const unsigned char *b)
+{
+    return (uint32_t)b[0] | (uint32_t)b[1] << 8 | (uint32_t)b[2] << 16 | (uint32_t)b[3] << 24;
+}
+
+static double le_float32(const unsigned char *b)
+{
+    uint32_t u = le32(b);
+    float x;
+    memcpy(&x, &u, 4);
+    return (double)x;
+}
+
+/* 1: taken here; 0: the Python handler's (the frame left as it is); -1: an error set. */
+static int fast_frame(Fast *f, int entry, int remote, int dlc, const unsigned char *data, double now)
+{
+    Py_ssize_t k = entry >> 2;
+    int kind = entry & 3;
+    if (k < 0 || k >= f->slots || remote)
+        return 0;
+    double *d = f->dd + k * ND, *p = f->pp + k * NP;
+    long long *i = f->ii + k * NI;
+    if (kind == 1) {                                   /* Encoder_Estimates: pos, vel (float32) */
+        if (dlc < 8) return 0;
+        double r0 = le_float32(data), r1 = le_float32(data + 4);
+        double K = p[P_K], q = K * r0, qd = K * r1;
+        if (!(isfinite(q) && isfinite(qd) && fabs(qd) <= p[P_MAX_SPEED] && fabs(q) <= p[P_MAX_POS]))
+            return 0;                                  /* refused: counted and named by the reference */
+        if (i[I_FB_COUNT] && isfinite(d[D_Q])) {
+            double dt = now - d[D_POS_TIME];
+            if (1e-3 > dt) dt = 1e-3;                  /* max(now - pos_time, 1e-3) */
+            int jump = fabs(q - d[D_Q]) > p[P_JUMP_RAD] + 2.0 * fabs(qd) * dt;
+            i[I_JUMP] = jump;
+            if (jump) i[I_RESETS]++;
+        }
+        /* raw != self.raw and not same_payload(raw, self.raw): () differs from any pair */
+        int same = i[I_HAS_RAW]
+            && !(r0 != d[D_R0] && (r0 == r0 || d[D_R0] == d[D_R0]))
+            && !(r1 != d[D_R1] && (r1 == r1 || d[D_R1] == d[D_R1]));
+        if (!same) d[D_PCT] = now;
+        d[D_R0] = r0; d[D_R1] = r1; i[I_HAS_RAW] = 1;
+        d[D_Q] = q; d[D_QD] = qd;
+        d[D_POS_TIME] = now;
+        i[I_FB_COUNT]++;
+        return 1;
+    }
+    if (kind == 2) {                                   /* Heartbeat: Axis_Error, Axis_State, Procedure_Result */
+        if (dlc < 7) return 0;
+        uint32_t err = le32(data);
+        int state = data[4], proc = data[5];
+        PyObject *key = PyLong_FromLong(state);        /* 0..255: CPython's cached small ints */
+        if (key == NULL) return -1;
+        PyObject *name = PyDict_GetItemWithError(f->names, key);   /* borrowed */
+        Py_DECREF(key);
+        if (name == NULL)
+            return PyErr_Occurred() ? -1 : 0;          /* an unnamed state: str(state) in the reference */
+        if (PyObject_SetAttr(PyTuple_GET_ITEM(f->states, k), s_drive_status, name) < 0)
+            return -1;
+        i[I_HB_ERR] = err; i[I_HB_STATE] = state; i[I_HB_PROC] = proc;
+        if (now != d[D_HB_TIME]) i[I_HB_RX]++;
+        d[D_HB_TIME] = now;
+        i[I_HB_COUNT]++;
+        i[I_DRIVE_ERRORS] = err;
+        i[I_DRIVE_READY] = state == AXIS_STATE_CLOSED_LOOP && err == 0;
+        return 1;
+    }
+    return 0;
+}
+
 static PyObject *dispatch(PyObject *self, PyObject *args)
 {
-    PyObject *bufobj, *table, *msg, *now;
+    PyObject *bufobj, *table, *msg, *now, *fastobj = Py_None;
     Py_ssize_t cap;
-    if (!PyArg_ParseTuple(args, "OnO!OO", &bufobj, &cap, &PyDict_Type, &table, &msg, &now))
+    if (!PyArg_ParseTuple(args, "OnO!OO|O", &bufobj, &cap, &PyDict_Type, &table, &msg, &now, &fastobj))
         return NULL;
+    Fast fast;
+    memset(&fast, 0, sizeof fast);
+    int use_fast = fastobj != Py_None;
+    double tnow = 0.0;
+    if (use_fast) {
+        tnow = PyFloat_AsDouble(now);
+        if ((tnow == -1.0 && PyErr_Occurred()) || fast_open(fastobj, &fast) < 0) {
+            fast_release(&fast);
+            return NULL;
+        }
+    }
     Py_buffer view;
-    if (PyObject_GetBuffer(bufobj, &view, PyBUF_SIMPLE) < 0)
+    if (PyObject_GetBuffer(bufobj, &view, PyBUF_SIMPLE) < 0) {
+        if (use_fast) fast_release(&fast);
         return NULL;
+    }
     const unsigned char *b = (const unsigned char *)view.buf;
     Py_ssize_t len = view.len, start = 0, n = 0, unknown = 0;
     PyObject *result = NULL;
@@ -118,6 +289,11 @@ static PyObject *dispatch(PyObject *self, PyObject *args)
         }
         start = end + 1;
         n++;
+        if (use_fast && cid < FAST_IDS && fast.id[cid] >= 0) {
+            int taken = fast_frame(&fast, fast.id[cid], remote, dlc, data, tnow);
+            if (taken < 0) goto done;
+            if (taken) continue;
+        }
         PyObject *id = PyLong_FromUnsignedLong(cid);
         PyObject *d = id ? PyBytes_FromStringAndSize((const char *)data, remote ? 0 : dlc) : NULL;
         PyObject *dl = d ? PyLong_FromLong(dlc) : NULL;
@@ -146,6 +322,7 @@ static PyObject *dispatch(PyObject *self, PyObject *args)
     result = Py_BuildValue("nnn", n, unknown, start);
 done:
     PyBuffer_Release(&view);
+    if (use_fast) fast_release(&fast);
     return result;
 }
 
@@ -257,9 +434,93 @@ static PyObject *le_decode(PyObject *self, PyObject *args)
     return out;
 }
 
+
+static PyObject *health(PyObject *self, PyObject *args)
+{
+    PyObject *d, *i, *p, *plan, *high, *valid, *age, *out;
+    double now, frozen, h, warn;
+    int active;
+    if (!PyArg_ParseTuple(args, "OOOO!dpdddO!O!OO", &d, &i, &p, &PyTuple_Type, &plan, &now, &active, &frozen,
+                          &h, &warn, &PyList_Type, &high, &PyList_Type, &valid, &age, &out))
+        return NULL;
+    Fast f;
+    memset(&f, 0, sizeof f);
+    Py_buffer ages, outv;
+    memset(&ages, 0, sizeof ages);
+    memset(&outv, 0, sizeof outv);
+    PyObject *result = NULL;
+    if (block_views(d, i, p, &f) < 0
+        || PyObject_GetBuffer(age, &ages, PyBUF_FORMAT | PyBUF_WRITABLE) < 0
+        || PyObject_GetBuffer(out, &outv, PyBUF_FORMAT | PyBUF_WRITABLE) < 0)
+        goto done;
+    if (ages.itemsize != 8 || strcmp(ages.format, "d") || outv.itemsize != 8 || strcmp(outv.format, "d")
+        || outv.len < 8) {
+        PyErr_SetString(PyExc_TypeError, "health: age and out must be arrays of 'd'");
+        goto done;
+    }
+    double *agev = (double *)ages.buf, max_age = 0.0;
+    Py_ssize_t naxes = ages.len / 8;
+    unsigned long long mask = 0;
+    for (Py_ssize_t e = 0; e < PyTuple_GET_SIZE(plan); e++) {
+        PyObject *entry = PyTuple_GET_ITEM(plan, e), *cond;
+        Py_ssize_t ax, k;
+        if (!PyArg_ParseTuple(entry, "nnO", &ax, &k, &cond))
+            goto done;
+        if (ax < 0 || ax >= 64 || ax >= naxes || ax >= PyList_GET_SIZE(valid) || ax >= PyList_GET_SIZE(high)
+            || k < 0 || k >= f.slots) {
+            PyErr_SetString(PyExc_IndexError, "health: an axis or slot out of range");
+            goto done;
+        }
+        double *dv = f.dd + k * ND, *pv = f.pp + k * NP;
+        long long *iv = f.ii + k * NI;
+        double a = now - dv[D_POS_TIME];
+        int fresh = a <= pv[P_FB_TIMEOUT];
+        PyObject *ok = fresh && !iv[I_JUMP] && !iv[I_REJ] ? Py_True : Py_False;
+        Py_INCREF(ok);
+        PyList_SetItem(valid, ax, ok);                /* steals ok, drops the old bool */
+        iv[I_JUMP] = 0;
+        iv[I_REJ] = 0;
+        agev[ax] = a;
+        if (a > max_age && iv[I_FB_COUNT])
+            max_age = a;
+        if (!active)
+            continue;
+        int attention = !fresh;
+        if (!attention) {
+            PyObject *hs = PyList_GET_ITEM(high, ax);
+            if (!PyFloat_Check(hs)) {
+                attention = 1;                         /* not a float: the Python checks decide */
+            } else {
+                double since = PyFloat_AS_DOUBLE(hs), pc = dv[D_PCT];
+                attention = now - (since >= pc ? since : pc) > frozen
+                    || now - dv[D_HB_TIME] > pv[P_HB_TIMEOUT]
+                    || iv[I_HB_ERR] != 0 || iv[I_HB_STATE] != AXIS_STATE_CLOSED_LOOP;
+            }
+        }
+        if (!attention) {
+            PyObject *sc = PyObject_GetAttr(cond, s_saturated_cycles);
+            if (sc == NULL) goto done;
+            long long cycles = PyLong_Check(sc) ? PyLong_AsLongLong(sc) : -1;
+            Py_DECREF(sc);
+            if (cycles == -1 && PyErr_Occurred()) PyErr_Clear();
+            attention = cycles < 0 || (double)cycles * h > warn;
+        }
+        if (attention)
+            mask |= 1ULL << ax;
+    }
+    ((double *)outv.buf)[0] = max_age;
+    result = PyLong_FromUnsignedLongLong(mask);
+done:
+    fast_release(&f);
+    if (ages.obj) PyBuffer_Release(&ages);
+    if (outv.obj) PyBuffer_Release(&outv);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"dispatch", dispatch, METH_VARARGS, "Parse the complete SLCAN lines of a bytearray and hand each frame to its handler."},
     {"put_frame", put_frame, METH_VARARGS, "Format one SLCAN data-frame line into a preallocated bytearray."},
+    {"health", health, METH_VARARGS, "The gateway's per-axis health over a feedback block; the axes to check in Python."},
     {"le_decode", le_decode, METH_VARARGS, "Decode little-endian integer signals into a dict."},
     {NULL, NULL, 0, NULL}
 };
@@ -272,7 +533,9 @@ PyMODINIT_FUNC PyInit__slcan(void)
         || !(s_is_extended_id = PyUnicode_InternFromString("is_extended_id"))
         || !(s_is_remote_frame = PyUnicode_InternFromString("is_remote_frame"))
         || !(s_dlc = PyUnicode_InternFromString("dlc"))
-        || !(s_data = PyUnicode_InternFromString("data")))
+        || !(s_data = PyUnicode_InternFromString("data"))
+        || !(s_drive_status = PyUnicode_InternFromString("drive_status"))
+        || !(s_saturated_cycles = PyUnicode_InternFromString("saturated_cycles")))
         return NULL;
     return PyModule_Create(&module);
 }

@@ -219,12 +219,15 @@ def whole_line_slcan_class() -> type[can.BusABC]:
                 out[m - 1] = 13                  # CR
                 self._out_n = m
 
-            def drain(self, table: dict, now: float, cap: int) -> tuple[int, int]:
+            def drain(self, table: dict, now: float, cap: int, fast: tuple | None = None) -> tuple[int, int]:
                 """Hand every frame received since the last call (at most ``cap``) to its
                 handler ``table[arbitration_id](msg, now)``; returns (frames, frames
                 without a handler). ``msg`` is one ``can.Message`` reused for every frame:
                 a handler reads it and keeps nothing of it but values (its ``data`` is a
-                new ``bytes`` per frame, so a copy of that is safe to keep)."""
+                new ``bytes`` per frame, so a copy of that is safe to keep). ``fast``
+                (hil/feedback_block.py): the C path decodes the cyclic feedback of the
+                block's axes itself; the Python path hands those frames to their
+                handlers too, the reference it is compared with."""
                 msg = self._rx_msg
                 buf = self._buffer
                 if self._queue.qsize():          # lines an earlier recv() queued (rare): first, in order
@@ -257,7 +260,7 @@ def whole_line_slcan_class() -> type[can.BusABC]:
                             break
                 c = _native
                 if c is not None:
-                    n, unknown, start = c.dispatch(buf, cap, table, msg, now)
+                    n, unknown, start = c.dispatch(buf, cap, table, msg, now, fast)
                     if start:
                         del buf[:start]
                     return n, unknown

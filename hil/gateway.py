@@ -21,10 +21,12 @@ from the injected monotonic clock (never ``msg.timestamp``, which is epoch).
 from __future__ import annotations
 
 import math
+from array import array
 from typing import Any, Callable, Mapping
 
 import can
 
+from . import can_compat
 from .config import GatewayConfig
 from .profiles.base import DriveProfile, make_profile
 from .profiles.dbc import SignalReader
@@ -81,6 +83,20 @@ class Gateway:
         for i, axis in enumerate(cfg.axes):
             p = make_profile(axis, cfg, self._tx[axis.bus], shared)
             self.profiles.append(p)
+        # The feedback block (hil/feedback_block.py) of the axes whose cyclic feedback
+        # hil/_slcan.c decodes, per bus the table of their ids, and the health plan of
+        # those axes: (axis index, slot, conditioner), filled below.
+        self.block = shared.get("feedback_block")
+        self._fast_ids: dict[str, dict[int, int]] = {name: {} for name in self.buses}
+        self._fast_names: dict[str, dict] = {}
+        self._in_block: set[int] = set()
+        for i, (axis, p) in enumerate(zip(cfg.axes, self.profiles)):
+            ids = p.fast_ids() if self.block is not None and len(cfg.axes) <= 64 else {}
+            if ids:
+                self._fast_ids[axis.bus].update(ids)
+                self._fast_names[axis.bus] = type(p).fast_names
+                self._in_block.add(i)
+        self._fast: dict[str, tuple | None] = {}
         self._bind_decoders()
         self.readers: list[SignalReader] = []
         groups: dict[tuple, list] = {}
@@ -93,8 +109,12 @@ class Gateway:
         n = len(cfg.axes)
         self.conditioners = [Conditioner(a.torque_limit_nm / a.gear_ratio, a.torque_slew_nm_per_s / a.gear_ratio, self.h)
                              for a in cfg.axes]
-        # per axis, bound once for _evaluate: (index, profile, axis, state, feedback timeout)
-        self._health = [(i, p, p.axis, p.state, p.axis.feedback_timeout_s) for i, p in enumerate(self.profiles)]
+        # per axis, bound once for _evaluate: (index, profile, axis, state, feedback timeout,
+        # whether hil/_slcan.c health() evaluates it)
+        self._health = [(i, p, p.axis, p.state, p.axis.feedback_timeout_s, i in self._in_block)
+                        for i, p in enumerate(self.profiles)]
+        self._plan = tuple((i, self.profiles[i].state.slot, self.conditioners[i]) for i in sorted(self._in_block))
+        self._all_in_block = len(self._in_block) == n
         # per axis, bound once for _write_active: (index, profile, conditioner, direction, gear ratio)
         self._chain = [(i, p, c, p.axis.direction, p.axis.gear_ratio)
                        for i, (p, c) in enumerate(zip(self.profiles, self.conditioners))]
@@ -102,7 +122,7 @@ class Gateway:
         self.tau_applied = [0.0] * n      # wheel side, after the chain
         self.saturated = [False] * n
         self.valid = [False] * n
-        self.age = [math.inf] * n
+        self.age = array("d", [math.inf] * n)     # a float per axis, written in place (also by C)
         self.max_age = 0.0
         self._torque_high_since = [math.inf] * n
         self._safe_stop_t0 = 0.0
@@ -121,7 +141,11 @@ class Gateway:
         # request on the wire at once), flushed at the end of every write().
         self._deferring = [(name, b) for name, b in self.buses.items() if hasattr(b, "flush_deferred")]
         # Per bus, bound once: its dispatch table and the transport's bulk receive if it has one.
-        self._rx = [(name, b, self.dispatch[name], getattr(b, "drain", None)) for name, b in self.buses.items()]
+        self._bind_rx()
+
+    def _bind_rx(self) -> None:
+        self._rx = [(name, b, self.dispatch[name], getattr(b, "drain", None), self._fast.get(name))
+                    for name, b in self.buses.items()]
 
     # ------------------------------------------------------------------ context manager
     def __enter__(self) -> "Gateway":
@@ -177,6 +201,12 @@ class Gateway:
         for i, (axis, p) in enumerate(zip(self.cfg.axes, self.profiles)):
             for cid in p.rx_ids():
                 self.dispatch[axis.bus][cid] = self._decoder(i, p) if self._feedback_log is not None else p.on_frame
+        # the C decode of the cyclic feedback: off while a feedback log is kept (every
+        # reading then goes through the logging wrapper)
+        self._fast = {bname: self.block.fast_args(self.block.id_table(ids), self._fast_names[bname])
+                      for bname, ids in self._fast_ids.items() if ids and self._feedback_log is None}
+        if hasattr(self, "_rx"):
+            self._bind_rx()
 
     def _decoder(self, i: int, p: DriveProfile) -> Callable[[can.Message, float], None]:
         def decode(msg: can.Message, now: float) -> None:
@@ -331,12 +361,13 @@ class Gateway:
         cap = self.cfg.realtime.max_rx_per_cycle
         c = self.counters
         capped = False
-        for bname, bus, table, drain in self._rx:
+        for bname, bus, table, drain, fast in self._rx:
             if drain is not None:
                 # The transport's bulk receive (hil/can_compat.py: SLCAN): every pending
-                # frame straight to its handler, no can.Message built per frame.
+                # frame straight to its handler, no can.Message built per frame; with
+                # ``fast``, the cyclic feedback of the block's axes decoded in C.
                 try:
-                    n, unknown = drain(table, now, cap)
+                    n, unknown = drain(table, now, cap, fast)
                 except (can.CanError, OSError, ValueError) as exc:      # ValueError: a malformed line
                     self._fault(FaultClass.C, None, f"recv() failed on bus {bname!r}: {exc}")
                     continue
@@ -390,17 +421,36 @@ class Gateway:
         max_age = 0.0
         valid, ages, high = self.valid, self.age, self._torque_high_since
         frozen = sft.frozen_timeout_s
-        for i, p, a, st, timeout in self._health:
-            age = now - st.pos_time
-            fresh = age <= timeout
-            valid[i] = fresh and not st.jump and not st.rejected_now
-            st.jump = False
-            st.rejected_now = False
-            ages[i] = age
-            if age > max_age and st.fb_count:
-                max_age = age
-            if not active:
-                continue
+        c = can_compat._native
+        mask = 0
+        in_c = c is not None and bool(self._plan)
+        if in_c:
+            # the block's axes in C (hil/_slcan.c health): valid, age, the flags cleared, and
+            # the axes whose checks below must run (a fault or a warning to name)
+            blk = self.block
+            mask = c.health(blk.d, blk.i, blk.p, self._plan, now, active, frozen, self.h, sft.saturation_warn_s,
+                            high, valid, ages, blk.max_age)
+            max_age = blk.max_age[0]
+            if not mask and self._all_in_block:
+                self.max_age = max_age
+                return
+        for i, p, a, st, timeout, in_block in self._health:
+            if in_c and in_block:
+                if not mask >> i & 1:
+                    continue
+                age = now - st.pos_time          # as health() computed it, for the messages
+                fresh = age <= timeout
+            else:
+                age = now - st.pos_time
+                fresh = age <= timeout
+                valid[i] = fresh and not st.jump and not st.rejected_now
+                st.jump = False
+                st.rejected_now = False
+                ages[i] = age
+                if age > max_age and st.fb_count:
+                    max_age = age
+                if not active:
+                    continue
             if not fresh:
                 self._fault(FaultClass.B, a.name, f"feedback stale: age {age * 1e3:.0f} ms > {a.feedback_timeout_s * 1e3:.0f} ms")
                 continue

@@ -114,7 +114,7 @@ def instrument(spans: Spans) -> None:
         for r in self.readers:
             r.on_frame = timed(spans, "  poll: decode (signal readers)", r.on_frame)
             self.dispatch[next(s.bus for s in cfg.signals)][r.frame_id] = r.on_frame
-        self._rx = [(name, b, self.dispatch[name], getattr(b, "drain", None)) for name, b in self.buses.items()]
+        self._bind_rx()
     G._build = build
 
     from cfmmr.hil import slave as smod

@@ -26,6 +26,7 @@ import can
 
 from .. import odrive_codec as oc
 from ..config import AxisConfig, GatewayConfig
+from ..feedback_block import KIND_ENCODER, KIND_HEARTBEAT, P_JUMP_RAD, BlockAxisState, FeedbackBlock, axis_params
 from .base import TWO_PI, CyclicFrame, DriveProfile, Report, register_profile
 
 AXIS_STATE_NAMES = {0: "UNDEFINED", 1: "IDLE", 2: "STARTUP_SEQUENCE", 8: "CLOSED_LOOP_CONTROL"}
@@ -146,6 +147,10 @@ class OdriveProfile(DriveProfile):
         self.torque_msg = can.Message(arbitration_id=oc.frame_id(n, oc.SET_INPUT_TORQUE), data=bytearray(8),
                                       is_extended_id=False)
         self._k_pos = axis.direction * TWO_PI / axis.gear_ratio   # turns (motor) -> rad (wheel)
+        # the axis' numbers in a slot of the gateway's feedback block (hil/feedback_block.py),
+        # which hil/_slcan.c decodes Encoder_Estimates and Heartbeat into
+        block = shared.setdefault("feedback_block", FeedbackBlock())
+        self.state = BlockAxisState(axis.name, block, block.allocate(axis_params(axis, self._k_pos, self._jump_rad)))
         self.hb_axis_state = 0
         self.hb_axis_error = 0
         self.procedure_result = 0
@@ -161,6 +166,35 @@ class OdriveProfile(DriveProfile):
 
     def rx_ids(self) -> set[int]:
         return set(self._ids)
+
+    def fast_ids(self) -> dict[int, int]:
+        """{11-bit id: slot * 4 + kind} of the frames hil/_slcan.c decodes into this axis'
+        slot (hil/feedback_block.py); none for a subclass, whose decoding may differ."""
+        if type(self) is not OdriveProfile:
+            return {}
+        k = self.state.slot
+        return {oc.frame_id(self.node, oc.ENCODER_ESTIMATES): 4 * k + KIND_ENCODER,
+                oc.frame_id(self.node, oc.HEARTBEAT): 4 * k + KIND_HEARTBEAT}
+
+    fast_names = AXIS_STATE_NAMES      # Heartbeat's Axis_State -> drive_status, as on_frame names it
+
+    # the heartbeat's fields live in the axis' slot (the C path writes them there)
+    hb_axis_state = property(lambda s: s.state.hb_axis_state, lambda s, v: setattr(s.state, "hb_axis_state", v))
+    hb_axis_error = property(lambda s: s.state.hb_axis_error, lambda s, v: setattr(s.state, "hb_axis_error", v))
+    procedure_result = property(lambda s: s.state.procedure_result,
+                                lambda s, v: setattr(s.state, "procedure_result", v))
+    _hb_receptions = property(lambda s: s.state.hb_receptions, lambda s, v: setattr(s.state, "hb_receptions", v))
+
+    @property
+    def jump_rad(self) -> float:
+        return self._jump_rad
+
+    @jump_rad.setter
+    def jump_rad(self, v: float) -> None:
+        self._jump_rad = v
+        st = getattr(self, "state", None)
+        if isinstance(st, BlockAxisState):
+            st.block.set_param(st.slot, P_JUMP_RAD, v)
 
     # -- decode ------------------------------------------------------------------
     def on_frame(self, msg: can.Message, now: float) -> None:
