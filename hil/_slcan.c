@@ -35,6 +35,10 @@
  *   must run (stale, frozen, heartbeat lost, Axis_Error, not CLOSED_LOOP, saturated
  *   too long): they name the fault, and a cycle without one runs no Python per axis.
  *
+ * pull(out, plan, d, age, row) -> None
+ *   The gateway slave's outputs into the master's buffer (hil/slave.py bind; the
+ *   kinds at the function).
+ *
  * put_frame(out, n, arbitration_id, dlc, extended, data) -> end, or -1 if out is too short
  *   The SLCAN line "t" + 3 hex digits ("T" + 8) + the DLC digit + the first dlc
  *   bytes of data in upper-case hex + CR, written into the bytearray out at n.
@@ -92,7 +96,7 @@ enum { P_K, P_MAX_SPEED, P_MAX_POS, P_JUMP_RAD, P_FB_TIMEOUT, P_HB_TIMEOUT, NP }
 #define FAST_IDS 2048
 #define AXIS_STATE_CLOSED_LOOP 8
 
-static PyObject *s_drive_status, *s_saturated_cycles;
+static PyObject *s_drive_status, *s_saturated_cycles, *s_mode, *s_q;
 
 typedef struct {
     Py_buffer ids, d, i, p;
@@ -517,10 +521,107 @@ done:
     return result;
 }
 
+
+/* pull(out, plan, d, age, row): GatewaySlave.bind's pull of the gateway's outputs into
+ * the master's float64 buffer out, from a plan of (k, kind, obj, index, start):
+ *   0 the block's doubles d[index] (an axis' q), start where not finite
+ *   1 obj.get(index, start) (a signal reader's values)      2 start (held)
+ *   3 float(obj[index]) (a gateway list: tau_applied, saturated, valid)
+ *   4 age[index], -1 where not finite                       5 float(obj.mode)
+ *   6 row[index] (the rig's ground truth, one snapshot per cycle)
+ *   7 obj.q (an axis state outside the block), start where not finite
+ * each value as numpy stores the Python one (a double; True 1.0). */
+static PyObject *pull(PyObject *self, PyObject *args)
+{
+    PyObject *out, *plan, *d, *age, *row;
+    if (!PyArg_ParseTuple(args, "OO!OOO", &out, &PyTuple_Type, &plan, &d, &age, &row))
+        return NULL;
+    Py_buffer ov, dv, av;
+    memset(&ov, 0, sizeof ov); memset(&dv, 0, sizeof dv); memset(&av, 0, sizeof av);
+    PyObject *result = NULL;
+    if (PyObject_GetBuffer(out, &ov, PyBUF_FORMAT | PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) < 0
+        || PyObject_GetBuffer(d, &dv, PyBUF_FORMAT) < 0 || PyObject_GetBuffer(age, &av, PyBUF_FORMAT) < 0)
+        goto done;
+    if (ov.itemsize != 8 || strcmp(ov.format, "d") || dv.itemsize != 8 || strcmp(dv.format, "d")
+        || av.itemsize != 8 || strcmp(av.format, "d")) {
+        PyErr_SetString(PyExc_TypeError, "pull: out, d and age must be float64 buffers");
+        goto done;
+    }
+    double *o = (double *)ov.buf;
+    const double *dd = (const double *)dv.buf, *aa = (const double *)av.buf;
+    Py_ssize_t no = ov.len / 8, nd = dv.len / 8, na = av.len / 8;
+    for (Py_ssize_t e = 0; e < PyTuple_GET_SIZE(plan); e++) {
+        PyObject *entry = PyTuple_GET_ITEM(plan, e), *obj, *index;
+        Py_ssize_t k;
+        int kind;
+        double start, v;
+        if (!PyTuple_Check(entry) || !PyArg_ParseTuple(entry, "niOOd", &k, &kind, &obj, &index, &start)) {
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "pull: a plan entry is not a tuple");
+            goto done;
+        }
+        if (k < 0 || k >= no) { PyErr_SetString(PyExc_IndexError, "pull: output index out of range"); goto done; }
+        Py_ssize_t j = 0;
+        if (kind == 0 || kind == 3 || kind == 4 || kind == 6) {
+            j = PyLong_AsSsize_t(index);
+            if (j == -1 && PyErr_Occurred()) goto done;
+        }
+        if (kind == 0) {
+            if (j < 0 || j >= nd) { PyErr_SetString(PyExc_IndexError, "pull: block index out of range"); goto done; }
+            v = isfinite(dd[j]) ? dd[j] : start;
+        } else if (kind == 1) {
+            if (!PyDict_Check(obj)) { PyErr_SetString(PyExc_TypeError, "pull: kind 1 needs a dict"); goto done; }
+            PyObject *x = PyDict_GetItemWithError(obj, index);          /* borrowed */
+            if (x == NULL) {
+                if (PyErr_Occurred()) goto done;
+                v = start;
+            } else {
+                v = PyFloat_AsDouble(x);
+                if (v == -1.0 && PyErr_Occurred()) goto done;
+            }
+        } else if (kind == 2) {
+            v = start;
+        } else if (kind == 3) {
+            if (!PyList_Check(obj) || j < 0 || j >= PyList_GET_SIZE(obj)) {
+                PyErr_SetString(PyExc_IndexError, "pull: list index out of range"); goto done;
+            }
+            v = PyFloat_AsDouble(PyList_GET_ITEM(obj, j));
+            if (v == -1.0 && PyErr_Occurred()) goto done;
+        } else if (kind == 4) {
+            if (j < 0 || j >= na) { PyErr_SetString(PyExc_IndexError, "pull: age index out of range"); goto done; }
+            v = isfinite(aa[j]) ? aa[j] : -1.0;
+        } else if (kind == 6) {
+            if (!PyTuple_Check(row) || j < 0 || j >= PyTuple_GET_SIZE(row)) {
+                PyErr_SetString(PyExc_IndexError, "pull: ground-truth index out of range"); goto done;
+            }
+            v = PyFloat_AsDouble(PyTuple_GET_ITEM(row, j));
+            if (v == -1.0 && PyErr_Occurred()) goto done;
+        } else if (kind == 5 || kind == 7) {
+            PyObject *x = PyObject_GetAttr(obj, kind == 5 ? s_mode : s_q);
+            if (x == NULL) goto done;
+            v = PyFloat_AsDouble(x);
+            Py_DECREF(x);
+            if (v == -1.0 && PyErr_Occurred()) goto done;
+            if (kind == 7 && !isfinite(v)) v = start;
+        } else {
+            PyErr_Format(PyExc_ValueError, "pull: unknown kind %d", kind);
+            goto done;
+        }
+        o[k] = v;
+    }
+    result = Py_None;
+    Py_INCREF(result);
+done:
+    if (ov.obj) PyBuffer_Release(&ov);
+    if (dv.obj) PyBuffer_Release(&dv);
+    if (av.obj) PyBuffer_Release(&av);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"dispatch", dispatch, METH_VARARGS, "Parse the complete SLCAN lines of a bytearray and hand each frame to its handler."},
     {"put_frame", put_frame, METH_VARARGS, "Format one SLCAN data-frame line into a preallocated bytearray."},
     {"health", health, METH_VARARGS, "The gateway's per-axis health over a feedback block; the axes to check in Python."},
+    {"pull", pull, METH_VARARGS, "The gateway slave's outputs into the master's float64 buffer, from a plan."},
     {"le_decode", le_decode, METH_VARARGS, "Decode little-endian integer signals into a dict."},
     {NULL, NULL, 0, NULL}
 };
@@ -535,7 +636,9 @@ PyMODINIT_FUNC PyInit__slcan(void)
         || !(s_dlc = PyUnicode_InternFromString("dlc"))
         || !(s_data = PyUnicode_InternFromString("data"))
         || !(s_drive_status = PyUnicode_InternFromString("drive_status"))
-        || !(s_saturated_cycles = PyUnicode_InternFromString("saturated_cycles")))
+        || !(s_saturated_cycles = PyUnicode_InternFromString("saturated_cycles"))
+        || !(s_mode = PyUnicode_InternFromString("mode"))
+        || !(s_q = PyUnicode_InternFromString("q")))
         return NULL;
     return PyModule_Create(&module);
 }

@@ -39,6 +39,7 @@ from __future__ import annotations
 import ctypes
 import math
 import re
+from array import array
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
@@ -46,7 +47,9 @@ import numpy as np
 from ..orchestrator.slave import (NATIVE_TYPES, NativeExchange, NativeTransfer, Slave, SlaveError, VariableInfo,
                                   function_address)
 
+from . import can_compat
 from .config import GatewayConfig, GatewayConfigError, PortBinding
+from .feedback_block import D_Q, ND, BlockAxisState
 from .gateway import Gateway
 from ..orchestrator.problems import Problem
 
@@ -199,7 +202,7 @@ class GatewaySlave(Slave):
         positions = getattr(snap0, "positions", None)
         truth_at = [(k, positions[key]) for k, key in truths] if positions is not None else None
 
-        def pull() -> None:
+        def pull_python() -> None:
             for k, st, start in thetas:
                 q = st.q
                 vals[k] = q if isfinite(q) else start
@@ -225,6 +228,36 @@ class GatewaySlave(Slave):
             for k, src in calls:
                 vals[k] = src()
             out_buf[:] = vals
+
+        # The same reads in one C call (hil/_slcan.c pull) over a plan of (k, kind, obj,
+        # index, start); the loops above stay the reference (tests/hil/test_feedback_block.py)
+        plan: list[tuple] | None = []
+        for k, st, start in thetas:
+            if isinstance(st, BlockAxisState) and st.block is gw.block:
+                plan.append((k, 0, None, st.slot * ND + D_Q, float(start)))
+            else:
+                plan.append((k, 7, st, 0, float(start)))
+        plan += [(k, 1, values, port, float(start)) for k, values, port, start in signals
+                 if isinstance(values, dict)]
+        plan += [(k, 2, None, 0, float(start)) for k, start in consts]
+        plan += [(k, 3, lst, i, 0.0) for k, lst, i in items if isinstance(lst, list)]
+        plan += [(k, 4, None, i, 0.0) for k, i in ages]
+        plan += [(k, 5, gw, 0, 0.0) for (k,) in modes]
+        plan += [(k, 6, None, j, 0.0) for k, j in (truth_at or ())]
+        if calls or (truths and truth_at is None) or len(plan) != len(outputs) or not isinstance(age, array) \
+                or not (isinstance(out_buf, np.ndarray) and out_buf.dtype == np.float64 and out_buf.flags.c_contiguous
+                        and out_buf.flags.writeable):
+            plan = None                 # a source the C pull does not read: the Python loops only
+        cplan = tuple(plan) if plan is not None else ()
+        blk_d = gw.block.d if gw.block is not None else array("d", [0.0])
+        no_row = ()
+
+        def pull() -> None:
+            c = can_compat._native
+            if c is None or plan is None:
+                pull_python()
+                return
+            c.pull(out_buf, cplan, blk_d, age, truth().row if truth_at is not None else no_row)
 
         return push, pull
 

@@ -236,3 +236,81 @@ def test_hostile_arguments_raise_and_write_nothing_out_of_bounds(slcan_gateway):
     many = bytearray(_line(0x29, struct.pack("<ff", 0.25, 0.0)) * 20000)
     n, unknown, used = C.dispatch(many, 15000, gw.dispatch["main"], msg, 2.0, good)
     assert (n, unknown, used) == (15000, 0, 15000 * 22) and gw.profiles[0].state.fb_count == 15000
+
+
+class _Truth:
+    """A ground-truth snapshot as the rig process' (hil/emulator/rig_process.py): values by
+    position in ``row``, refreshed by the test."""
+
+    def __init__(self, keys):
+        self.positions = {k: i for i, k in enumerate(keys)}
+        self.row = tuple(0.0 for _ in keys)
+
+    def __iter__(self):
+        return iter(self.positions)
+
+    def __getitem__(self, key):
+        return self.row[self.positions[key]]
+
+
+def test_the_slave_pull_in_c_equals_the_python_loops(make_cfg):
+    """Every output of the gateway slave (encoder angles from the block, strain values,
+    held values, tau_applied / saturated / valid, age, the mode, the ground truth)
+    pulled by hil/_slcan.c pull and by the Python loops, bit for bit, over random states."""
+    import numpy as np
+    from types import SimpleNamespace
+
+    import can
+
+    from cfmmr.hil.config import check_ports
+    from cfmmr.hil.gateway import Gateway
+    from cfmmr.hil.rt import ManualClock
+    from cfmmr.hil.slave import GatewaySlave
+    from tests.hil.test_gateway_config import _scenario
+
+    cfg = make_cfg("odrive")
+    sc = _scenario()
+    for v in ("strain1", "strain2", "strain3", "x_R", "y_R"):
+        sc.connections.append(SimpleNamespace(src="plant", src_var=v, dst="S1", dst_var=v))
+    bus = can.Bus(interface="virtual", channel=cfg.buses["main"].kwargs["channel"])
+    gw = Gateway(cfg, clock=ManualClock(), buses={"main": bus})
+    truth = _Truth(["x_R", "y_R", "phi"])
+    try:
+        s = GatewaySlave(gw, sc, check_ports(cfg, sc), ground_truth=lambda: truth,
+                         start_values={"strain2": 7e-5, "axle1.theta_left": 0.125})
+        outputs = [n for n, v in s.variables.items() if v.causality == "output"]
+        bufs = {True: np.zeros(len(outputs)), False: np.zeros(len(outputs))}
+        pulls = {nat: s.bind([], np.zeros(0), outputs, bufs[nat])[1] for nat in (True, False)}
+        rng = random.Random(5)
+        reader = gw.readers[0]
+        c_pulls = []
+        counted = SimpleNamespace(pull=lambda *a: (c_pulls.append(1), C.pull(*a))[1])
+        for trial in range(300):
+            for i, p in enumerate(gw.profiles):
+                p.state.q = rng.choice([math.nan, math.inf, rng.gauss(0, 10)])
+                gw.tau_applied[i] = rng.gauss(0, 1)
+                gw.saturated[i] = rng.random() < 0.5
+                gw.valid[i] = rng.random() < 0.5
+                gw.age[i] = rng.choice([math.inf, -math.inf, math.nan, rng.random()])
+            gw.mode = rng.choice(list(Mode))
+            reader.values.clear()
+            for sig in reader.signals:
+                if rng.random() < 0.7:
+                    reader.values[sig.port] = rng.gauss(0, 1e-4)
+            truth.row = tuple(rng.gauss(0, 1) for _ in truth.row)
+            for nat in (True, False):
+                can_compat.use_native(nat)
+                if nat:
+                    can_compat._native = counted     # the C pull, counted: it is the one that ran
+                bufs[nat][:] = np.nan
+                pulls[nat]()
+            assert bufs[True].tobytes() == bufs[False].tobytes(), (trial, outputs)
+        assert len(c_pulls) == 300
+        k = outputs.index("axle1.theta_left")
+        gw.profiles[0].state.q = math.nan
+        for nat in (True, False):
+            can_compat.use_native(nat)
+            pulls[nat]()
+            assert bufs[nat][k] == 0.125            # the start value while no reading is valid
+    finally:
+        bus.shutdown()
