@@ -35,6 +35,9 @@
  *   must run (stale, frozen, heartbeat lost, Axis_Error, not CLOSED_LOOP, saturated
  *   too long): they name the fault, and a cycle without one runs no Python per axis.
  *
+ * put_torques(out, n, ids, taus) -> end, -1 if out is too short, -2 if a torque overflows float32
+ *   The cycle's ODrive Set_Input_Torque lines in one call (at the function).
+ *
  * pull(out, plan, d, age, row) -> None
  *   The gateway slave's outputs into the master's buffer (hil/slave.py bind; the
  *   kinds at the function).
@@ -373,6 +376,61 @@ static PyObject *put_frame(PyObject *self, PyObject *args)
     return PyLong_FromSsize_t(m);
 }
 
+
+/* put_torques(out, n, ids, taus) -> end, -1 if out is too short, -2 if a torque does not
+ * fit a float32: the cycle's ODrive Set_Input_Torque lines ("t" + id + "8" + the float32
+ * little-endian, four zero bytes, CR; a non-finite torque as 0, as OdriveProfile.write)
+ * into the bytearray out at n, in the order of ids, in one call. */
+static PyObject *put_torques(PyObject *self, PyObject *args)
+{
+    PyObject *out, *ids, *taus;
+    Py_ssize_t n;
+    if (!PyArg_ParseTuple(args, "O!nO!O!", &PyByteArray_Type, &out, &n, &PyTuple_Type, &ids, &PyList_Type, &taus))
+        return NULL;
+    Py_ssize_t m = PyTuple_GET_SIZE(ids);
+    if (PyList_GET_SIZE(taus) != m) {
+        PyErr_SetString(PyExc_ValueError, "put_torques: as many torques as ids expected");
+        return NULL;
+    }
+    if (n < 0 || m > (PY_SSIZE_T_MAX - n) / 22 || n + 22 * m > PyByteArray_GET_SIZE(out))
+        return PyLong_FromLong(-1);
+    unsigned char payload[8 * 64];
+    unsigned long cids[64];
+    if (m > 64) {
+        PyErr_SetString(PyExc_ValueError, "put_torques: at most 64 axes");
+        return NULL;
+    }
+    for (Py_ssize_t a = 0; a < m; a++) {         /* every value first: nothing written on a refusal */
+        unsigned long cid = PyLong_AsUnsignedLong(PyTuple_GET_ITEM(ids, a));
+        if (cid == (unsigned long)-1 && PyErr_Occurred()) return NULL;
+        if (cid > 0x7FF) { PyErr_SetString(PyExc_ValueError, "put_torques: not an 11-bit id"); return NULL; }
+        double t = PyFloat_AsDouble(PyList_GET_ITEM(taus, a));
+        if (t == -1.0 && PyErr_Occurred()) return NULL;
+        if (!isfinite(t)) t = 0.0;
+        float f = (float)t;
+        if (isinf(f)) return PyLong_FromLong(-2);  /* struct.pack("<f") raises: the reference's */
+        uint32_t u;
+        memcpy(&u, &f, 4);
+        unsigned char *b = payload + 8 * a;
+        b[0] = u & 0xFF; b[1] = (u >> 8) & 0xFF; b[2] = (u >> 16) & 0xFF; b[3] = u >> 24;
+        b[4] = b[5] = b[6] = b[7] = 0;
+        cids[a] = cid;
+    }
+    char *p = PyByteArray_AS_STRING(out) + n;
+    for (Py_ssize_t a = 0; a < m; a++) {
+        *p++ = 't';
+        for (int i = 2; i >= 0; i--)
+            *p++ = HEX[(cids[a] >> (4 * i)) & 0xF];
+        *p++ = '8';
+        for (int i = 0; i < 8; i++) {
+            *p++ = HEX[payload[8 * a + i] >> 4];
+            *p++ = HEX[payload[8 * a + i] & 0xF];
+        }
+        *p++ = '\r';
+    }
+    return PyLong_FromSsize_t(n + 22 * m);
+}
+
 static PyObject *le_decode(PyObject *self, PyObject *args)
 {
     PyObject *data, *fields, *out;
@@ -622,6 +680,7 @@ static PyMethodDef methods[] = {
     {"put_frame", put_frame, METH_VARARGS, "Format one SLCAN data-frame line into a preallocated bytearray."},
     {"health", health, METH_VARARGS, "The gateway's per-axis health over a feedback block; the axes to check in Python."},
     {"pull", pull, METH_VARARGS, "The gateway slave's outputs into the master's float64 buffer, from a plan."},
+    {"put_torques", put_torques, METH_VARARGS, "The cycle's ODrive torque lines into a preallocated bytearray."},
     {"le_decode", le_decode, METH_VARARGS, "Decode little-endian integer signals into a dict."},
     {NULL, NULL, 0, NULL}
 };

@@ -219,6 +219,24 @@ def whole_line_slcan_class() -> type[can.BusABC]:
                 out[m - 1] = 13                  # CR
                 self._out_n = m
 
+            def put_torque_lines(self, ids: tuple, taus: list) -> bool:
+                """The cycle's ODrive Set_Input_Torque frames (ids, motor-side torques) into
+                the one buffer in a single C call (hil/_slcan.c put_torques): True if
+                done; False (nothing written) while not deferring, without the C paths,
+                or for a torque beyond float32, which the caller then sends frame by
+                frame (the reference, which refuses it)."""
+                c = _native
+                if c is None or not self.defer_writes:
+                    return False
+                m = c.put_torques(self._out, self._out_n, ids, taus)
+                if m == -1:                      # more than a cycle ever sent so far: grow once
+                    self._out.extend(bytes(max(len(self._out), 22 * len(ids))))
+                    m = c.put_torques(self._out, self._out_n, ids, taus)
+                if m < 0:
+                    return False
+                self._out_n = m
+                return True
+
             def drain(self, table: dict, now: float, cap: int, fast: tuple | None = None) -> tuple[int, int]:
                 """Hand every frame received since the last call (at most ``cap``) to its
                 handler ``table[arbitration_id](msg, now)``; returns (frames, frames

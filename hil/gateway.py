@@ -140,6 +140,14 @@ class Gateway:
         # from start-up on (the blocking set-up before, e.g. CiA 402 SDO, needs each
         # request on the wire at once), flushed at the end of every write().
         self._deferring = [(name, b) for name, b in self.buses.items() if hasattr(b, "flush_deferred")]
+        # The cycle's torque frames in one C call (hil/can_compat.py put_torque_lines) when
+        # every axis is an ODrive axis of the block on one bus that batches its writes:
+        # (bus, the Set_Input_Torque ids in axis order, the motor-side torques).
+        self._torque_batch = None
+        if self._all_in_block and len(self.buses) == 1:
+            (bus,) = self.buses.values()
+            if hasattr(bus, "put_torque_lines"):
+                self._torque_batch = (bus, tuple(p.torque_msg.arbitration_id for p in self.profiles), [0.0] * n)
         # Per bus, bound once: its dispatch table and the transport's bulk receive if it has one.
         self._bind_rx()
 
@@ -567,12 +575,18 @@ class Gateway:
         thr = self.cfg.safety.frozen_min_torque_nm
         cmd, applied, saturated, high = self.tau_cmd, self.tau_applied, self.saturated, self._torque_high_since
         inf = math.inf
+        batch = self._torque_batch
+        taus = batch[2] if batch is not None and batch[0].defer_writes and can_compat._native is not None else None
         # the chain of every axis inline (wheel_to_motor, condition, write, _record_applied
-        # with the same expressions): the per-cycle path without a call per step
+        # with the same expressions): the per-cycle path without a call per step; with
+        # ``taus`` the frames are written after the loop, in one call
         for i, p, c, d, g in self._chain:
             c.scale = scale
             tau_m = c.condition(d * cmd[i] / g, True)
-            p.write(tau_m, now)
+            if taus is None:
+                p.write(tau_m, now)
+            else:
+                taus[i] = tau_m
             w = d * tau_m * g
             applied[i] = w
             saturated[i] = c.saturated
@@ -581,6 +595,12 @@ class Gateway:
                     high[i] = now
             else:
                 high[i] = inf
+        if taus is not None:
+            if batch[0].put_torque_lines(batch[1], taus):
+                self.counters["tx_frames"] += len(taus)
+            else:                      # a torque beyond float32 (never within the limits): the reference's path
+                for p, t in zip(self.profiles, taus):
+                    p.write(t, now)
 
     def _record_applied(self, i, a, c, tau_m, now, thr) -> None:
         w = a.direction * tau_m * a.gear_ratio

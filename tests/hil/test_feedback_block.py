@@ -314,3 +314,40 @@ def test_the_slave_pull_in_c_equals_the_python_loops(make_cfg):
             assert bufs[nat][k] == 0.125            # the start value while no reading is valid
     finally:
         bus.shutdown()
+
+
+def test_the_cycles_torque_lines_in_one_call_equal_the_frame_by_frame_path(slcan_gateway):
+    """hil/_slcan.c put_torques: hand-checked lines (ODrive Set_Input_Torque 0x2E for node 1,
+    0.5 N.m = float32 0x3F000000, four zero bytes), and the gateway's ACTIVE write with it
+    against the frame-by-frame path over random commands: the same bytes, counters and
+    applied torques."""
+    out = bytearray(64)
+    assert C.put_torques(out, 0, (0x2E, 0x4E), [0.5, -1.5]) == 44
+    assert bytes(out[:44]) == b"t02E80000003F00000000\rt04E80000C0BF00000000\r"
+    assert C.put_torques(out, 0, (0x2E,), [math.nan]) == 22
+    assert bytes(out[:22]) == b"t02E80000000000000000\r"           # non-finite: 0, as OdriveProfile.write
+    assert C.put_torques(out, 50, (0x2E,), [0.5]) == -1              # too short: nothing written
+    assert C.put_torques(out, 0, (0x2E, 0x4E), [0.5, 1e39]) == -2    # beyond float32: the reference's
+    assert bytes(out[:22]) == b"t02E80000000000000000\r"
+    with pytest.raises(ValueError):
+        C.put_torques(out, 0, (0x2E, 0x4E), [0.5])
+    with pytest.raises(ValueError):
+        C.put_torques(out, 0, (0x800,), [0.5])
+    gws = {True: slcan_gateway(True), False: slcan_gateway(False)}
+    rng = random.Random(11)
+    for gw, port in gws.values():
+        gw.buses["main"].defer_writes = True
+        gw.mode = Mode.ACTIVE
+    assert gws[True][0]._torque_batch is not None
+    for cycle in range(300):
+        cmd = [rng.choice([0.0, rng.gauss(0, 2), rng.gauss(0, 50)]) for _ in gws[True][0].profiles]
+        res = {}
+        for native, (gw, port) in gws.items():
+            can_compat.use_native(native)
+            gw.tau_cmd[:] = cmd
+            gw.clock.set(cycle * 0.01)
+            gw.write()
+            res[native] = (port.read(4096), dict(gw.counters), list(gw.tau_applied), list(gw.saturated),
+                           list(gw._torque_high_since), gw.mode, [str(f) for f in gw.faults])
+        assert res[True] == res[False], cycle
+        assert res[True][0].count(b"\r") == 4
