@@ -21,6 +21,7 @@ from the injected monotonic clock (never ``msg.timestamp``, which is epoch).
 from __future__ import annotations
 
 import math
+import os
 from array import array
 from typing import Any, Callable, Mapping
 
@@ -87,11 +88,14 @@ class Gateway:
         # hil/_slcan.c decodes, per bus the table of their ids, and the health plan of
         # those axes: (axis index, slot, conditioner), filled below.
         self.block = shared.get("feedback_block")
+        # CFMMR_HIL_FEEDBACK=python: every frame through the profiles' Python decoders,
+        # health, pull and writes frame by frame (the paths before the block; bench/hil)
+        self.native_feedback = os.environ.get("CFMMR_HIL_FEEDBACK", "c") != "python"
         self._fast_ids: dict[str, dict[int, int]] = {name: {} for name in self.buses}
         self._fast_names: dict[str, dict] = {}
         self._in_block: set[int] = set()
         for i, (axis, p) in enumerate(zip(cfg.axes, self.profiles)):
-            ids = p.fast_ids() if self.block is not None and len(cfg.axes) <= 64 else {}
+            ids = p.fast_ids() if self.block is not None and len(cfg.axes) <= 64 and self.native_feedback else {}
             if ids:
                 self._fast_ids[axis.bus].update(ids)
                 self._fast_names[axis.bus] = type(p).fast_names

@@ -245,6 +245,7 @@ class GatewaySlave(Slave):
         plan += [(k, 5, gw, 0, 0.0) for (k,) in modes]
         plan += [(k, 6, None, j, 0.0) for k, j in (truth_at or ())]
         if calls or (truths and truth_at is None) or len(plan) != len(outputs) or not isinstance(age, array) \
+                or not gw.native_feedback \
                 or not (isinstance(out_buf, np.ndarray) and out_buf.dtype == np.float64 and out_buf.flags.c_contiguous
                         and out_buf.flags.writeable):
             plan = None                 # a source the C pull does not read: the Python loops only

@@ -16,6 +16,7 @@ beside two CPU-bound processes (``--load 2``).
     .venv/bin/python bench/hil/bench_hil.py --rate 100 --seconds 30 --rt off on --load 0 2 --json out.json
     .venv/bin/python bench/hil/bench_hil.py --rate 1000 --cycles 10000 --rt off fifo affinity on --load 0
     .venv/bin/python bench/hil/bench_hil.py --rate 100 --cycles 3000 --rt on --load 0 --loop python auto --repeat 2
+    .venv/bin/python bench/hil/bench_hil.py --rate 100 --cycles 3000 --rt on --load 0 --feedback python c --repeat 2
 
 The gateway's own monitors are widened for the measurement (lag and overrun-streak
 faults, feedback and heartbeat timeouts): a fault would end the run and the
@@ -74,15 +75,19 @@ def gateway_file(rate: int, rt: str | bool, d: Path, spin_us: float | None = Non
 
 
 def run(rate: int, cycles: int, rt: str, load: int, loop: str | None = None, spin_us: float | None = None,
-        prepoll_us: float | None = None) -> dict:
+        prepoll_us: float | None = None, feedback: str = "c") -> dict:
     """One run; ``loop``: the master's stepping loop (CFMMR_MASTER_LOOP: "python" is the
-    loop before the gateway was C-bindable), ``spin_us``, ``prepoll_us``: those [realtime] keys."""
+    loop before the gateway was C-bindable), ``spin_us``, ``prepoll_us``: those [realtime] keys;
+    ``feedback``: CFMMR_HIL_FEEDBACK ("python": the gateway's per-frame Python decoders,
+    health, pull and frame-by-frame writes, as before the feedback block)."""
     from cfmmr.hil.config import load_gateway_config
     from cfmmr.hil.run import run_hil
     from cfmmr.orchestrator.scenario import load_scenario
 
     h = 1.0 / rate
     saved = os.environ.get("CFMMR_MASTER_LOOP")
+    saved_fb = os.environ.get("CFMMR_HIL_FEEDBACK")
+    os.environ["CFMMR_HIL_FEEDBACK"] = feedback
     if loop is not None:
         os.environ["CFMMR_MASTER_LOOP"] = loop
     burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(load)]
@@ -104,8 +109,13 @@ def run(rate: int, cycles: int, rt: str, load: int, loop: str | None = None, spi
             os.environ.pop("CFMMR_MASTER_LOOP", None)
         else:
             os.environ["CFMMR_MASTER_LOOP"] = saved
+        if saved_fb is None:
+            os.environ.pop("CFMMR_HIL_FEEDBACK", None)
+        else:
+            os.environ["CFMMR_HIL_FEEDBACK"] = saved_fb
     m = res.metrics
-    return {"rate_hz": rate, "rt": rt, "load_processes": load, "loop": loop or "auto", "spin_us": spin_us,
+    return {"rate_hz": rate, "rt": rt, "load_processes": load, "loop": loop or "auto", "feedback": feedback,
+            "spin_us": spin_us,
             "prepoll_us": prepoll_us, "prepoll_s": m["prepoll_s"],
             "loop_used": info["loop"].get("master_loop", "?"), "status": res.status, "message": res.message,
             "cycles": m["cycles"], "overruns": m["overruns"], "compute_overruns": m["compute_overruns"],
@@ -131,7 +141,7 @@ def fmt(r: dict) -> str:
     pre = r.get("prepoll_us") or 0
     pp = r.get("prepoll_s") or {}
     pre_txt = f"{pre:g} ({pp['p50'] * 1e6:.0f} / {pp['p99'] * 1e6:.0f})" if pre and pp.get("count") else f"{pre:g}"
-    return (f"| {r['rate_hz']} Hz | {r['rt']} | +{r['load_processes']} | {r.get('loop', 'auto')} ({r.get('loop_used', '?')}) "
+    return (f"| {r['rate_hz']} Hz | {r['rt']} | +{r['load_processes']} | {r.get('loop', 'auto')} ({r.get('loop_used', '?')}), feedback {r.get('feedback', 'c')} "
             f"| {spin} | {pre_txt} "
             f"| {r['cycles']} "
             f"| {c['p50'] * 1e6:.0f} / {c['p99'] * 1e6:.0f} / {c['max'] * 1e6:.0f} | {w['p99'] * 1e6:.0f} "
@@ -153,6 +163,9 @@ def main() -> int:
     ap.add_argument("--spin-us", type=float, nargs="+", default=[None], help="[realtime] spin_us per run")
     ap.add_argument("--prepoll-us", type=float, nargs="+", default=[None],
                     help="[realtime] prepoll_us per run (the early poll before each deadline; 0: off)")
+    ap.add_argument("--feedback", nargs="+", choices=["c", "python"], default=["c"],
+                    help="the gateway's feedback paths per run (CFMMR_HIL_FEEDBACK; c: decode, health, pull and "
+                         "the torque frames in C over the feedback block; python: as before it); several alternate")
     ap.add_argument("--repeat", type=int, default=1, help="repeat the alternation (before/after pairs)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
@@ -168,12 +181,13 @@ def main() -> int:
                     for spin in args.spin_us:
                         for pre in args.prepoll_us:
                             for loop in args.loop:
-                                cycles = round(args.seconds * rate) if args.seconds else args.cycles
-                                r = run(rate, cycles, rt, load, loop, spin, pre)
-                                results.append(r)
-                                print(fmt(r), flush=True)
-                                if args.json:
-                                    args.json.write_text(json.dumps(results, indent=2, default=str))
+                                for fb in args.feedback:
+                                    cycles = round(args.seconds * rate) if args.seconds else args.cycles
+                                    r = run(rate, cycles, rt, load, loop, spin, pre, fb)
+                                    results.append(r)
+                                    print(fmt(r), flush=True)
+                                    if args.json:
+                                        args.json.write_text(json.dumps(results, indent=2, default=str))
     return 0
 
 
