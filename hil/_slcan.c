@@ -20,9 +20,10 @@
  *   ODrive axes decoded here, straight into the block's preallocated per-axis arrays,
  *   with the steps and rounding of OdriveProfile.on_frame, accept_feedback and
  *   AxisState.update_position: (ids, d, i, p, names, states), ids an int16 array of
- *   2048 entries (an 11-bit id's slot * 4 + kind, kind 1 Encoder_Estimates, 2 Heartbeat;
- *   -1 none), d / i / p the block's doubles, integers and parameters, names the
- *   Axis_State names (dict), states the slots' AxisState objects. A frame this path
+ *   2048 entries (an 11-bit id's slot * 4 + kind, kind 1 Encoder_Estimates, 2 Heartbeat,
+ *   3 a signal reader's frame, its index in readers; -1 none), d / i / p the block's
+ *   doubles, integers and parameters, names the Axis_State names (dict), states the
+ *   slots' AxisState objects, readers the signal readers' specs (at reader_frame). A frame this path
  *   does not take as it is (a remote frame, a short one, a reading the bounds refuse,
  *   an Axis_State without a name) goes to its Python handler, which stays the
  *   reference (tests/hil/test_feedback_block.py compares the two bit for bit).
@@ -58,6 +59,7 @@
 #include <stdint.h>
 #include <string.h>
 #include <math.h>
+#include <limits.h>
 
 static PyObject *s_arbitration_id, *s_is_extended_id, *s_is_remote_frame, *s_dlc, *s_data;
 
@@ -99,7 +101,8 @@ enum { P_K, P_MAX_SPEED, P_MAX_POS, P_JUMP_RAD, P_FB_TIMEOUT, P_HB_TIMEOUT, NP }
 #define FAST_IDS 2048
 #define AXIS_STATE_CLOSED_LOOP 8
 
-static PyObject *s_drive_status, *s_saturated_cycles, *s_mode, *s_q;
+static PyObject *s_drive_status, *s_saturated_cycles, *s_mode, *s_q, *s_counter, *s_time;
+static int le_fields(const unsigned char *d, Py_ssize_t length, PyObject *fields, PyObject *out);
 
 typedef struct {
     Py_buffer ids, d, i, p;
@@ -107,7 +110,7 @@ typedef struct {
     double *dd, *pp;
     long long *ii;
     Py_ssize_t slots;
-    PyObject *names, *states;
+    PyObject *names, *states, *readers;
 } Fast;
 
 static void fast_release(Fast *f)
@@ -144,8 +147,8 @@ static int fast_open(PyObject *fast, Fast *f)
 {
     memset(f, 0, sizeof *f);
     PyObject *ids, *d, *i, *p;
-    if (!PyTuple_Check(fast) || !PyArg_ParseTuple(fast, "OOOOO!O!", &ids, &d, &i, &p, &PyDict_Type, &f->names,
-                                                  &PyTuple_Type, &f->states)) {
+    if (!PyTuple_Check(fast) || !PyArg_ParseTuple(fast, "OOOOO!O!O!", &ids, &d, &i, &p, &PyDict_Type, &f->names,
+                                                  &PyTuple_Type, &f->states, &PyTuple_Type, &f->readers)) {
         if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "dispatch: fast must be a tuple or None");
         return -1;
     }
@@ -173,11 +176,84 @@ static double le_float32(const unsigned char *b)
     return (double)x;
 }
 
+
+/* A signal reader's frame (hil/profiles/dbc.py SignalReader.on_frame with its
+ * LittleEndianDecoder): spec (reader, fields, decoded, length, counter or None, bits,
+ * map, values), map a tuple of (port, signal, scale, offset) with float scale and
+ * offset. 1 taken, 0 the reader's own on_frame (a short frame, a counter out of
+ * sequence, a value that is not a number: decoding again gives the same dict). */
+static int reader_frame(PyObject *spec, int dlc, const unsigned char *data, PyObject *now)
+{
+    PyObject *reader, *fields, *decoded, *counter, *map, *values;
+    Py_ssize_t length;
+    int bits;
+    if (!PyTuple_Check(spec) || !PyArg_ParseTuple(spec, "OO!O!nOiO!O!", &reader, &PyTuple_Type, &fields,
+                                                  &PyDict_Type, &decoded, &length, &counter, &bits,
+                                                  &PyTuple_Type, &map, &PyDict_Type, &values)) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_TypeError, "dispatch: a reader spec is not a tuple");
+        return -1;
+    }
+    if (length < 0 || length > 8 || dlc < length || (counter != Py_None && (bits < 1 || bits > 62)))
+        return 0;
+    if (le_fields(data, length, fields, decoded) < 0)
+        return -1;
+    PyObject *newc = NULL;
+    if (counter != Py_None) {
+        PyObject *cv = PyDict_GetItemWithError(decoded, counter);     /* borrowed */
+        if (cv == NULL || !PyLong_CheckExact(cv))
+            return PyErr_Occurred() ? -1 : 0;
+        long long c = PyLong_AsLongLong(cv);
+        if (c == -1 && PyErr_Occurred()) { PyErr_Clear(); return 0; }
+        PyObject *lastobj = PyObject_GetAttr(reader, s_counter);
+        if (lastobj == NULL) return -1;
+        long long last = PyLong_CheckExact(lastobj) ? PyLong_AsLongLong(lastobj) : LLONG_MIN;
+        Py_DECREF(lastobj);
+        if (last == LLONG_MIN || (last == -1 && PyErr_Occurred())) { PyErr_Clear(); return 0; }
+        if (last >= 0) {                               /* _counter_ok: 0 < (new - last) mod 2^bits <= 2^(bits-1) */
+            long long mod = 1LL << bits;
+            if (c > (1LL << 62) || c < -(1LL << 62) || last > (1LL << 62)) return 0;
+            long long dd = (c - last) % mod;
+            if (dd < 0) dd += mod;
+            if (!(0 < dd && dd <= mod / 2))
+                return 0;                              /* rejected: counted by the reader itself */
+        }
+        newc = cv;
+    }
+    Py_ssize_t nm = PyTuple_GET_SIZE(map);
+    double vals[32];
+    if (nm > 32) return 0;
+    for (Py_ssize_t k = 0; k < nm; k++) {             /* every value first: nothing set on a refusal */
+        PyObject *e = PyTuple_GET_ITEM(map, k);
+        if (!PyTuple_Check(e) || PyTuple_GET_SIZE(e) != 4) return 0;
+        PyObject *sig = PyTuple_GET_ITEM(e, 1), *scale = PyTuple_GET_ITEM(e, 2), *offset = PyTuple_GET_ITEM(e, 3);
+        if (!PyFloat_CheckExact(scale) || !PyFloat_CheckExact(offset)) return 0;
+        PyObject *v = PyDict_GetItemWithError(decoded, sig);           /* borrowed */
+        if (v == NULL || !(PyFloat_CheckExact(v) || PyLong_CheckExact(v)))
+            return PyErr_Occurred() ? -1 : 0;
+        double x = PyFloat_AsDouble(v);                /* float(v); an int beyond a double raises there too */
+        if (x == -1.0 && PyErr_Occurred()) { PyErr_Clear(); return 0; }
+        vals[k] = x * PyFloat_AS_DOUBLE(scale) + PyFloat_AS_DOUBLE(offset);
+    }
+    if (newc != NULL && PyObject_SetAttr(reader, s_counter, newc) < 0)
+        return -1;
+    for (Py_ssize_t k = 0; k < nm; k++) {
+        PyObject *x = PyFloat_FromDouble(vals[k]);
+        if (x == NULL) return -1;
+        int rc = PyDict_SetItem(values, PyTuple_GET_ITEM(PyTuple_GET_ITEM(map, k), 0), x);
+        Py_DECREF(x);
+        if (rc < 0) return -1;
+    }
+    return PyObject_SetAttr(reader, s_time, now) < 0 ? -1 : 1;
+}
+
 /* 1: taken here; 0: the Python handler's (the frame left as it is); -1: an error set. */
-static int fast_frame(Fast *f, int entry, int remote, int dlc, const unsigned char *data, double now)
+static int fast_frame(Fast *f, int entry, int remote, int dlc, const unsigned char *data, double now, PyObject *nowobj)
 {
     Py_ssize_t k = entry >> 2;
     int kind = entry & 3;
+    if (kind == 3)                                     /* a signal reader's: k indexes readers */
+        return k < 0 || k >= PyTuple_GET_SIZE(f->readers) || remote ? 0
+            : reader_frame(PyTuple_GET_ITEM(f->readers, k), dlc, data, nowobj);
     if (k < 0 || k >= f->slots || remote)
         return 0;
     double *d = f->dd + k * ND, *p = f->pp + k * NP;
@@ -297,7 +373,7 @@ static PyObject *dispatch(PyObject *self, PyObject *args)
         start = end + 1;
         n++;
         if (use_fast && cid < FAST_IDS && fast.id[cid] >= 0) {
-            int taken = fast_frame(&fast, fast.id[cid], remote, dlc, data, tnow);
+            int taken = fast_frame(&fast, fast.id[cid], remote, dlc, data, tnow, now);
             if (taken < 0) goto done;
             if (taken) continue;
         }
@@ -431,6 +507,54 @@ static PyObject *put_torques(PyObject *self, PyObject *args)
     return PyLong_FromSsize_t(n + 22 * m);
 }
 
+/* le_decode's fields of the first length bytes of d into the dict out; -1 with an error set. */
+static int le_fields(const unsigned char *d, Py_ssize_t length, PyObject *fields, PyObject *out)
+{
+    uint64_t raw = 0;
+    for (Py_ssize_t i = length - 1; i >= 0; i--)
+        raw = raw << 8 | d[i];
+    Py_ssize_t nf = PyTuple_GET_SIZE(fields);
+    for (Py_ssize_t f = 0; f < nf; f++) {
+        PyObject *spec = PyTuple_GET_ITEM(fields, f);
+        PyObject *name, *scale, *offset, *convert;
+        unsigned long long shift, mask, sign, span;
+        int kind;
+        if (!PyArg_ParseTuple(spec, "OKKKKiOOO", &name, &shift, &mask, &sign, &span, &kind, &scale, &offset, &convert))
+            return -1;
+        if (shift > 63) {
+            PyErr_SetString(PyExc_ValueError, "le_decode: shift beyond 63");
+            return -1;
+        }
+        uint64_t u = (raw >> shift) & mask;
+        int64_t v = (int64_t)u;
+        if (u & sign)
+            v = (int64_t)(u - span);       /* two's complement of a field narrower than 64 bits */
+        PyObject *val;
+        if (kind == 1 && PyFloat_CheckExact(scale) && PyFloat_CheckExact(offset)) {
+            val = PyFloat_FromDouble((double)v * PyFloat_AS_DOUBLE(scale) + PyFloat_AS_DOUBLE(offset));
+        } else {
+            PyObject *iv = PyLong_FromLongLong(v);
+            if (iv == NULL) return -1;
+            if (kind == 0) {
+                val = iv;
+            } else if (kind == 1) {
+                PyObject *t = PyNumber_Multiply(iv, scale);
+                Py_DECREF(iv);
+                val = t ? PyNumber_Add(t, offset) : NULL;
+                Py_XDECREF(t);
+            } else {
+                val = PyObject_CallFunctionObjArgs(convert, iv, Py_False, NULL);
+                Py_DECREF(iv);
+            }
+        }
+        if (val == NULL) return -1;
+        int rc = PyDict_SetItem(out, name, val);
+        Py_DECREF(val);
+        if (rc < 0) return -1;
+    }
+    return 0;
+}
+
 static PyObject *le_decode(PyObject *self, PyObject *args)
 {
     PyObject *data, *fields, *out;
@@ -448,54 +572,14 @@ static PyObject *le_decode(PyObject *self, PyObject *args)
         PyBuffer_Release(&view);
         Py_RETURN_NONE;
     }
-    uint64_t raw = 0;
-    const unsigned char *d = (const unsigned char *)view.buf;
-    for (Py_ssize_t i = length - 1; i >= 0; i--)
-        raw = raw << 8 | d[i];
+    unsigned char d[8];
+    memcpy(d, view.buf, (size_t)length);
     PyBuffer_Release(&view);
-    Py_ssize_t nf = PyTuple_GET_SIZE(fields);
-    for (Py_ssize_t f = 0; f < nf; f++) {
-        PyObject *spec = PyTuple_GET_ITEM(fields, f);
-        PyObject *name, *scale, *offset, *convert;
-        unsigned long long shift, mask, sign, span;
-        int kind;
-        if (!PyArg_ParseTuple(spec, "OKKKKiOOO", &name, &shift, &mask, &sign, &span, &kind, &scale, &offset, &convert))
-            return NULL;
-        if (shift > 63) {
-            PyErr_SetString(PyExc_ValueError, "le_decode: shift beyond 63");
-            return NULL;
-        }
-        uint64_t u = (raw >> shift) & mask;
-        int64_t v = (int64_t)u;
-        if (u & sign)
-            v = (int64_t)(u - span);       /* two's complement of a field narrower than 64 bits */
-        PyObject *val;
-        if (kind == 1 && PyFloat_CheckExact(scale) && PyFloat_CheckExact(offset)) {
-            val = PyFloat_FromDouble((double)v * PyFloat_AS_DOUBLE(scale) + PyFloat_AS_DOUBLE(offset));
-        } else {
-            PyObject *iv = PyLong_FromLongLong(v);
-            if (iv == NULL) return NULL;
-            if (kind == 0) {
-                val = iv;
-            } else if (kind == 1) {
-                PyObject *t = PyNumber_Multiply(iv, scale);
-                Py_DECREF(iv);
-                val = t ? PyNumber_Add(t, offset) : NULL;
-                Py_XDECREF(t);
-            } else {
-                val = PyObject_CallFunctionObjArgs(convert, iv, Py_False, NULL);
-                Py_DECREF(iv);
-            }
-        }
-        if (val == NULL) return NULL;
-        int rc = PyDict_SetItem(out, name, val);
-        Py_DECREF(val);
-        if (rc < 0) return NULL;
-    }
+    if (le_fields(d, length, fields, out) < 0)
+        return NULL;
     Py_INCREF(out);
     return out;
 }
-
 
 static PyObject *health(PyObject *self, PyObject *args)
 {
@@ -697,7 +781,9 @@ PyMODINIT_FUNC PyInit__slcan(void)
         || !(s_drive_status = PyUnicode_InternFromString("drive_status"))
         || !(s_saturated_cycles = PyUnicode_InternFromString("saturated_cycles"))
         || !(s_mode = PyUnicode_InternFromString("mode"))
-        || !(s_q = PyUnicode_InternFromString("q")))
+        || !(s_q = PyUnicode_InternFromString("q"))
+        || !(s_counter = PyUnicode_InternFromString("_counter"))
+        || !(s_time = PyUnicode_InternFromString("time")))
         return NULL;
     return PyModule_Create(&module);
 }

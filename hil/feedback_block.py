@@ -32,7 +32,7 @@ D_Q, D_QD, D_POS_TIME, D_PCT, D_R0, D_R1, D_HB_TIME, ND = range(8)
 P_K, P_MAX_SPEED, P_MAX_POS, P_JUMP_RAD, P_FB_TIMEOUT, P_HB_TIMEOUT, NP = range(7)
 
 #: kinds in the id table (hil/_slcan.c fast_frame)
-KIND_ENCODER, KIND_HEARTBEAT = 1, 2
+KIND_ENCODER, KIND_HEARTBEAT, KIND_READER = 1, 2, 3
 FAST_IDS = 2048          # the 11-bit id space
 
 
@@ -74,9 +74,10 @@ class FeedbackBlock:
             t[cid] = v
         return t
 
-    def fast_args(self, ids: array, names: dict[int, str]) -> tuple:
-        """The ``fast`` argument of hil/_slcan.c ``dispatch`` for one bus."""
-        return (ids, self.d, self.i, self.p, names, self.states)
+    def fast_args(self, ids: array, names: dict[int, str], readers: tuple = ()) -> tuple:
+        """The ``fast`` argument of hil/_slcan.c ``dispatch`` for one bus; ``readers``
+        the specs of its signal readers (:func:`reader_spec`)."""
+        return (ids, self.d, self.i, self.p, names, self.states, readers)
 
 
 def _dfield(k: int) -> property:
@@ -157,10 +158,21 @@ class BlockAxisState(AxisState):
         self._i[self._oi + I_HAS_RAW] = 1
 
 
+def reader_spec(r: Any) -> tuple | None:
+    """hil/_slcan.c reader_frame's view of a SignalReader (hil/profiles/dbc.py) whose
+    message its LittleEndianDecoder decodes (8 bytes at most, an 11-bit id), else None:
+    (reader, fields, decoded dict, length, counter signal or None, its bits, the port
+    map, the values dict)."""
+    dec = r._fast
+    if dec is None or dec.length > 8 or r.msg.is_extended_frame or not 0 <= r.frame_id < FAST_IDS:
+        return None
+    return (r, dec._fields, dec.values, dec.length, r.counter_signal or None, r._bits, r._map, r.values)
+
+
 def axis_params(axis: Any, k_pos: float, jump_rad: float) -> dict[int, float]:
     """The P_* parameters of an axis (what the reference reads from its AxisConfig)."""
     return {P_K: k_pos, P_MAX_SPEED: axis.feedback_max_speed_rad_s, P_MAX_POS: axis.feedback_max_position_rad,
             P_JUMP_RAD: jump_rad, P_FB_TIMEOUT: axis.feedback_timeout_s, P_HB_TIMEOUT: axis.heartbeat_timeout_s}
 
 
-__all__ = ["FeedbackBlock", "BlockAxisState", "axis_params"]
+__all__ = ["FeedbackBlock", "BlockAxisState", "axis_params", "reader_spec"]

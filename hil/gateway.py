@@ -32,6 +32,7 @@ from .config import GatewayConfig
 from .profiles.base import DriveProfile, make_profile
 from .profiles.dbc import SignalReader
 from .rt import ManualClock, MonotonicClock
+from .feedback_block import KIND_READER, FeedbackBlock, reader_spec
 from .safety import Conditioner, Fault, FaultClass, Mode, StartupError
 from .transport import CAN_ERR_BUSOFF, CAN_ERR_CRTL, CAN_ERR_RESTARTED, open_bus
 
@@ -101,15 +102,22 @@ class Gateway:
                 self._fast_names[axis.bus] = type(p).fast_names
                 self._in_block.add(i)
         self._fast: dict[str, tuple | None] = {}
-        self._bind_decoders()
         self.readers: list[SignalReader] = []
         groups: dict[tuple, list] = {}
         for s in cfg.signals:
             groups.setdefault((s.bus, s.file, s.message), []).append(s)
+        self._fast_readers: dict[str, list[tuple]] = {name: [] for name in self.buses}
         for (bus, _, _), sigs in groups.items():
             r = SignalReader(cfg, sigs)
             self.readers.append(r)
             self.dispatch[bus][r.frame_id] = r.on_frame
+            spec = reader_spec(r) if self.native_feedback else None
+            if spec is not None:               # its frames decoded in C too (hil/_slcan.c reader_frame)
+                self._fast_ids[bus][r.frame_id] = 4 * len(self._fast_readers[bus]) + KIND_READER
+                self._fast_readers[bus].append(spec)
+        if self.block is None and any(self._fast_readers.values()):
+            self.block = FeedbackBlock()       # no axis of the block: the readers' table alone
+        self._bind_decoders()
         n = len(cfg.axes)
         self.conditioners = [Conditioner(a.torque_limit_nm / a.gear_ratio, a.torque_slew_nm_per_s / a.gear_ratio, self.h)
                              for a in cfg.axes]
@@ -215,7 +223,8 @@ class Gateway:
                 self.dispatch[axis.bus][cid] = self._decoder(i, p) if self._feedback_log is not None else p.on_frame
         # the C decode of the cyclic feedback: off while a feedback log is kept (every
         # reading then goes through the logging wrapper)
-        self._fast = {bname: self.block.fast_args(self.block.id_table(ids), self._fast_names[bname])
+        self._fast = {bname: self.block.fast_args(self.block.id_table(ids), self._fast_names.get(bname, {}),
+                                                  tuple(self._fast_readers[bname]))
                       for bname, ids in self._fast_ids.items() if ids and self._feedback_log is None}
         if hasattr(self, "_rx"):
             self._bind_rx()

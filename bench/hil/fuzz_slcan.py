@@ -65,6 +65,11 @@ def main() -> int:
     return 0
 
 
+class _Reader:
+    _counter = -1
+    time = 0.0
+
+
 class _State:
     drive_status = "unknown"
     q = 0.0
@@ -81,9 +86,17 @@ def _fuzz_block(m, rng: random.Random, table: dict, msg) -> int:
     p = array("d", [rng.choice([0.5, math.inf, 0.0, 1e3]) for _ in range(6 * slots + rng.randrange(3))])
     ids = array("h", [-1] * 2048)
     for _ in range(rng.randrange(8)):
-        ids[rng.randrange(2048)] = rng.randrange(-1, 4 * (slots + 2))
+        ids[rng.randrange(2048)] = rng.randrange(-1, 4 * (slots + 3))
     states = tuple(_State() for _ in range(rng.randrange(slots + 2)))
-    fast = (ids, d, i, p, {8: "CLOSED_LOOP_CONTROL", 1: "IDLE"}, states)
+    # signal readers (hil/feedback_block.py reader_spec): three int16 fields and a 4-bit
+    # counter, random lengths, bits and maps, a malformed spec among them
+    fields = tuple((f"s{j}", 16 * j, 0xFFFF, 0x8000, 0x10000, 1, 1e-7, 0.0, None) for j in range(3)) + \
+        (("Counter", 48, 0xF, 0, 0x10, 0, 1, 0, None),)
+    readers = tuple((_Reader(), fields, {}, rng.randrange(-1, 10), rng.choice(["Counter", None, "s0", "x"]),
+                     rng.randrange(-1, 64), tuple((f"p{j}", rng.choice(["s0", "s1", "x"]), rng.choice([1.0, 2]), 0.0)
+                                                for j in range(rng.randrange(4))), {})
+                    if rng.random() < 0.9 else ("bad",) for _ in range(rng.randrange(3)))
+    fast = (ids, d, i, p, {8: "CLOSED_LOOP_CONTROL", 1: "IDLE"}, states, readers)
     hot = [k for k in range(2048) if ids[k] >= 0]
     lines = []
     for _ in range(rng.randrange(12)):

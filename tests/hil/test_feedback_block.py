@@ -351,3 +351,47 @@ def test_the_cycles_torque_lines_in_one_call_equal_the_frame_by_frame_path(slcan
                            list(gw._torque_high_since), gw.mode, [str(f) for f in gw.faults])
         assert res[True] == res[False], cycle
         assert res[True][0].count(b"\r") == 4
+
+
+def test_strain_frames_decode_in_c_as_the_signal_reader_does(slcan_gateway):
+    """The strain board's frames (hil/dbc/cfmmr_strain.dbc Strain_A 0x100: three int16
+    strains x 1e-7, a 4-bit counter at bits 48..51) through hil/_slcan.c reader_frame and
+    through SignalReader.on_frame: the hand-checked values, then random frames (counters in
+    and out of sequence, short and remote frames) with the same values, counters,
+    rejections, malformed counts and times on both paths."""
+    gw, port = slcan_gateway(True)
+    reader = next(r for r in gw.readers if r.frame_id == 0x100)
+    called = []
+    gw.dispatch["main"][0x100] = lambda msg, now: called.append(now)
+    port.write(b"t1008640038FF00000500\r")
+    gw.clock.set(1.5)
+    gw.poll()
+    assert called == [] and reader._counter == 5 and reader.time == 1.5
+    assert reader.values["strain1"] == 100 * 1e-07 and reader.values["strain2"] == -200 * 1e-07
+    port.write(b"t1008640038FF00000500\r")        # the same counter again: the reader's own (rejected)
+    gw.poll()
+    assert called == [1.5]
+    gws = {True: slcan_gateway(True), False: slcan_gateway(False)}
+    rng = random.Random(3)
+    counter = 0
+    for cycle in range(800):
+        lines = []
+        for _ in range(rng.randrange(4)):
+            counter = (counter + rng.choice([1, 1, 1, 0, 2, 8, 9, 15])) % 16
+            data = struct.pack("<hhhBB", *(rng.randrange(-32768, 32768) for _ in range(3)), counter, 0)
+            r = rng.random()
+            lines.append(b"r1008\r" if r < 0.05 else _line(0x100, data[:rng.randrange(8)]) if r < 0.1 else _line(0x100, data))
+        stream = b"".join(lines)
+        got = {}
+        for native, (g, port) in gws.items():
+            can_compat.use_native(native)
+            g.clock.set(cycle * 0.01)
+            port.write(stream)
+            g.poll()
+            rd = next(r for r in g.readers if r.frame_id == 0x100)
+            got[native] = (dict(rd.values), rd._counter, rd.rejected, rd.malformed, rd.time, dict(rd._fast.values),
+                           dict(g.counters))
+        assert got[True] == got[False], cycle
+        for k, v in got[True][0].items():
+            assert _same(v, got[False][0][k])
+    assert got[True][2] > 10 and got[True][3] > 10
