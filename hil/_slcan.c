@@ -28,6 +28,10 @@
  *   an Axis_State without a name) goes to its Python handler, which stays the
  *   reference (tests/hil/test_feedback_block.py compares the two bit for bit).
  *
+ * feed(fast, msg, now) -> True if taken
+ *   One received can.Message (a transport without the bulk receive: socketcan, virtual)
+ *   through the same fast path; False leaves it to its Python handler.
+ *
  * health(d, i, p, plan, now, active, frozen, h, warn, high, valid, age, out) -> mask
  *   Gateway._evaluate's per-axis work for the block's axes: plan a tuple of
  *   (axis index, slot, conditioner); age[axis] = now - pos_time, valid[axis] (a list:
@@ -759,10 +763,58 @@ done:
     return result;
 }
 
+
+/* feed(fast, msg, now) -> True if taken: one received can.Message (a transport
+ * without the bulk receive, e.g. socketcan) through dispatch's fast path; False: its
+ * Python handler's, as in dispatch (an extended or unknown id, a frame left as it is). */
+static PyObject *feed(PyObject *self, PyObject *args)
+{
+    PyObject *fastobj, *msg, *now;
+    if (!PyArg_ParseTuple(args, "OOO", &fastobj, &msg, &now))
+        return NULL;
+    double tnow = PyFloat_AsDouble(now);
+    if (tnow == -1.0 && PyErr_Occurred())
+        return NULL;
+    PyObject *idobj = PyObject_GetAttr(msg, s_arbitration_id);
+    if (idobj == NULL) return NULL;
+    unsigned long cid = PyLong_AsUnsignedLong(idobj);
+    Py_DECREF(idobj);
+    if (cid == (unsigned long)-1 && PyErr_Occurred()) { PyErr_Clear(); Py_RETURN_FALSE; }
+    if (cid >= FAST_IDS) Py_RETURN_FALSE;
+    Fast fast;
+    memset(&fast, 0, sizeof fast);
+    PyObject *result = NULL;
+    if (fast_open(fastobj, &fast) < 0) goto done;
+    if (fast.id[cid] < 0) { result = Py_False; Py_INCREF(result); goto done; }
+    PyObject *rem = PyObject_GetAttr(msg, s_is_remote_frame);
+    if (rem == NULL) goto done;
+    int remote = PyObject_IsTrue(rem);
+    Py_DECREF(rem);
+    if (remote < 0) goto done;
+    PyObject *data = PyObject_GetAttr(msg, s_data);
+    if (data == NULL) goto done;
+    Py_buffer view;
+    if (PyObject_GetBuffer(data, &view, PyBUF_SIMPLE) < 0) { Py_DECREF(data); goto done; }
+    unsigned char bytes[8];
+    /* the handlers read len(msg.data): a frame of more than 8 bytes (CAN FD) is theirs */
+    int dlc = view.len > 8 ? -1 : (int)view.len;
+    if (dlc > 0) memcpy(bytes, view.buf, (size_t)dlc);
+    PyBuffer_Release(&view);
+    Py_DECREF(data);
+    int taken = dlc < 0 ? 0 : fast_frame(&fast, fast.id[cid], remote, dlc, bytes, tnow, now);
+    if (taken < 0) goto done;
+    result = taken ? Py_True : Py_False;
+    Py_INCREF(result);
+done:
+    fast_release(&fast);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"dispatch", dispatch, METH_VARARGS, "Parse the complete SLCAN lines of a bytearray and hand each frame to its handler."},
     {"put_frame", put_frame, METH_VARARGS, "Format one SLCAN data-frame line into a preallocated bytearray."},
     {"health", health, METH_VARARGS, "The gateway's per-axis health over a feedback block; the axes to check in Python."},
+    {"feed", feed, METH_VARARGS, "One received can.Message through dispatch's fast path; True if taken."},
     {"pull", pull, METH_VARARGS, "The gateway slave's outputs into the master's float64 buffer, from a plan."},
     {"put_torques", put_torques, METH_VARARGS, "The cycle's ODrive torque lines into a preallocated bytearray."},
     {"le_decode", le_decode, METH_VARARGS, "Decode little-endian integer signals into a dict."},

@@ -399,6 +399,7 @@ class Gateway:
                 c["rx_frames"] += n
                 continue
             n = 0
+            native = can_compat._native if fast is not None else None
             while n < cap:
                 try:
                     msg = bus.recv(0.0)
@@ -410,6 +411,8 @@ class Gateway:
                 n += 1
                 if msg.is_error_frame:
                     self._on_error_frame(bname, msg)
+                    continue
+                if native is not None and native.feed(fast, msg, now):   # the block's feedback, in C
                     continue
                 handler = table.get(msg.arbitration_id)
                 if handler is None:

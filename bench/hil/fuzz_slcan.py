@@ -2,7 +2,8 @@
 bytes into ``dispatch`` (also with a feedback block's ``fast`` tables of random slots,
 ODrive feedback lines among them), random positions, ids, DLCs and payloads into
 ``put_frame`` and ``put_torques``, random payloads and field specifications into
-``le_decode``, random plans (axes, slots, indices, kinds) into ``health`` and ``pull``. Every call returns or
+``le_decode``, random plans (axes, slots, indices, kinds) into ``health`` and ``pull``,
+random can.Message objects into ``feed``. Every call returns or
 raises ValueError/OverflowError; the sanitizers report any read or write outside a
 buffer and any undefined behaviour.
 
@@ -110,6 +111,15 @@ def _fuzz_block(m, rng: random.Random, table: dict, msg) -> int:
         n = m.dispatch(bytearray(b"".join(lines)), rng.randrange(1, 16), table, msg, rng.random(), fast)[0]
     except (ValueError, TypeError):
         pass
+    for line in lines[:3]:                    # the same frames as can.Message objects (feed)
+        fm = can.Message(arbitration_id=rng.choice(hot) if hot else 0, is_remote_frame=rng.random() < 0.1,
+                         data=bytes(rng.randrange(256) for _ in range(rng.randrange(9))))
+        if rng.random() < 0.05:
+            fm.data = bytearray(rng.randrange(9, 65))
+        try:
+            n += bool(m.feed(fast, fm, rng.random()))
+        except (ValueError, TypeError):
+            pass
     naxes = rng.randrange(6)
     valid, high = [False] * naxes, [rng.choice([math.inf, 0.0, 1]) for _ in range(naxes)]
     age = array("d", [0.0] * rng.randrange(naxes + 2))

@@ -17,6 +17,7 @@ import os
 import random
 import struct
 from array import array
+from types import SimpleNamespace
 
 import pytest
 
@@ -258,7 +259,6 @@ def test_the_slave_pull_in_c_equals_the_python_loops(make_cfg):
     held values, tau_applied / saturated / valid, age, the mode, the ground truth)
     pulled by hil/_slcan.c pull and by the Python loops, bit for bit, over random states."""
     import numpy as np
-    from types import SimpleNamespace
 
     import can
 
@@ -395,3 +395,64 @@ def test_strain_frames_decode_in_c_as_the_signal_reader_does(slcan_gateway):
         for k, v in got[True][0].items():
             assert _same(v, got[False][0][k])
     assert got[True][2] > 10 and got[True][3] > 10
+
+
+def _message(line: bytes):
+    import can
+    remote = line[:1] == b"r"
+    dlc = int(line[4:5])
+    data = b"" if remote else bytes.fromhex(line[5:-1].decode())
+    return can.Message(arbitration_id=int(line[1:4], 16), is_extended_id=False, is_remote_frame=remote,
+                       dlc=dlc if remote else len(data), data=data)
+
+
+def test_a_transport_without_bulk_receive_feeds_the_block_as_the_reference_decodes(make_cfg):
+    """The receive path of socketcan-like transports (python-can's ``virtual`` here: one
+    can.Message per frame, hil/_slcan.c feed) on the random frames and health situations
+    of the test above, against the Python decoders and checks, bit for bit."""
+    import can
+
+    from cfmmr.hil.gateway import Gateway
+    from cfmmr.hil.rt import ManualClock
+
+    gws, senders = {}, {}
+    for native in (True, False):
+        cfg = make_cfg("odrive")
+        ch = cfg.buses["main"].kwargs["channel"]
+        can_compat.use_native(native)
+        gws[native] = Gateway(cfg, clock=ManualClock(), buses={"main": can.Bus(interface="virtual", channel=ch)})
+        senders[native] = can.Bus(interface="virtual", channel=ch)
+    try:
+        fed = []
+        counted = SimpleNamespace(feed=lambda *a: (fed.append(1), C.feed(*a))[1], health=C.health, pull=C.pull,
+                                  dispatch=C.dispatch, put_frame=C.put_frame, le_decode=C.le_decode,
+                                  put_torques=C.put_torques)
+        nodes = [a.node_id for a in gws[True].cfg.axes]
+        rng = random.Random(99)
+        t = 0.0
+        for cycle in range(600):
+            t += rng.choice([0.01, 0.01, 0.3, 0.0])
+            msgs = [_message(_random_frame(rng, nodes, t)) for _ in range(rng.randrange(6))]
+            if rng.random() < 0.3:
+                data = struct.pack("<hhhBB", 100, -200, 0, rng.randrange(16), 0)
+                msgs.append(_message(_line(0x100, data)))
+            mode = rng.choice([Mode.ACTIVE, Mode.STARTUP])
+            snaps = {}
+            for native, gw in gws.items():
+                can_compat.use_native(native)
+                if native:
+                    can_compat._native = counted
+                gw.clock.set(t)
+                gw.mode = mode
+                gw.faults.clear()
+                for m in msgs:
+                    senders[native].send(m)
+                gw.poll()
+                snaps[native] = _snapshot(gw)
+                rd = next(r for r in gw.readers if r.frame_id == 0x100)
+                snaps[native]["reader"] = (dict(rd.values), rd._counter, rd.rejected, rd.malformed, rd.time)
+            _assert_same(snaps[True], snaps[False], cycle)
+        assert len(fed) > 500
+    finally:
+        for b in list(senders.values()) + [g.buses["main"] for g in gws.values()]:
+            b.shutdown()
