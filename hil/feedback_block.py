@@ -18,9 +18,11 @@ The layout constants below are hil/_slcan.c's enums; change both together.
 """
 from __future__ import annotations
 
+import os
 from array import array
 from typing import Any
 
+from . import can_compat
 from .profiles.base import AxisState
 
 # doubles per slot
@@ -34,6 +36,13 @@ P_K, P_MAX_SPEED, P_MAX_POS, P_JUMP_RAD, P_FB_TIMEOUT, P_HB_TIMEOUT, NP = range(
 #: kinds in the id table (hil/_slcan.c fast_frame)
 KIND_ENCODER, KIND_HEARTBEAT, KIND_READER = 1, 2, 3
 FAST_IDS = 2048          # the 11-bit id space
+
+
+def in_use() -> bool:
+    """Whether a gateway built now keeps its ODrive axes in a block: hil/_slcan.c is in use
+    and ``CFMMR_HIL_FEEDBACK`` is not ``python`` (then every axis keeps a plain
+    AxisState and every frame goes through the Python decoders, as before the block)."""
+    return can_compat.native() is not None and os.environ.get("CFMMR_HIL_FEEDBACK", "c") != "python"
 
 
 class FeedbackBlock:
@@ -175,4 +184,4 @@ def axis_params(axis: Any, k_pos: float, jump_rad: float) -> dict[int, float]:
             P_JUMP_RAD: jump_rad, P_FB_TIMEOUT: axis.feedback_timeout_s, P_HB_TIMEOUT: axis.heartbeat_timeout_s}
 
 
-__all__ = ["FeedbackBlock", "BlockAxisState", "axis_params", "reader_spec"]
+__all__ = ["FeedbackBlock", "BlockAxisState", "axis_params", "reader_spec", "in_use"]

@@ -21,18 +21,17 @@ from the injected monotonic clock (never ``msg.timestamp``, which is epoch).
 from __future__ import annotations
 
 import math
-import os
 from array import array
 from typing import Any, Callable, Mapping
 
 import can
 
-from . import can_compat
+from . import can_compat, feedback_block
 from .config import GatewayConfig
+from .feedback_block import KIND_READER, FeedbackBlock, reader_spec
 from .profiles.base import DriveProfile, make_profile
 from .profiles.dbc import SignalReader
 from .rt import ManualClock, MonotonicClock
-from .feedback_block import KIND_READER, FeedbackBlock, reader_spec
 from .safety import Conditioner, Fault, FaultClass, Mode, StartupError
 from .transport import CAN_ERR_BUSOFF, CAN_ERR_CRTL, CAN_ERR_RESTARTED, open_bus
 
@@ -89,9 +88,9 @@ class Gateway:
         # hil/_slcan.c decodes, per bus the table of their ids, and the health plan of
         # those axes: (axis index, slot, conditioner), filled below.
         self.block = shared.get("feedback_block")
-        # CFMMR_HIL_FEEDBACK=python: every frame through the profiles' Python decoders,
-        # health, pull and writes frame by frame (the paths before the block; bench/hil)
-        self.native_feedback = os.environ.get("CFMMR_HIL_FEEDBACK", "c") != "python"
+        # CFMMR_HIL_FEEDBACK=python (or no hil/_slcan.c): every frame through the profiles'
+        # Python decoders, health, pull and writes frame by frame (as before the block)
+        self.native_feedback = feedback_block.in_use()
         self._fast_ids: dict[str, dict[int, int]] = {name: {} for name in self.buses}
         self._fast_names: dict[str, dict] = {}
         self._in_block: set[int] = set()

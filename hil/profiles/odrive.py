@@ -26,8 +26,9 @@ import can
 
 from .. import odrive_codec as oc
 from ..config import AxisConfig, GatewayConfig
+from .. import feedback_block as fb
 from ..feedback_block import KIND_ENCODER, KIND_HEARTBEAT, P_JUMP_RAD, BlockAxisState, FeedbackBlock, axis_params
-from .base import TWO_PI, CyclicFrame, DriveProfile, Report, register_profile
+from .base import TWO_PI, AxisState, CyclicFrame, DriveProfile, Report, register_profile
 
 AXIS_STATE_NAMES = {0: "UNDEFINED", 1: "IDLE", 2: "STARTUP_SEQUENCE", 8: "CLOSED_LOOP_CONTROL"}
 
@@ -57,6 +58,17 @@ class OdriveConfig:
         return [(name, ep, round(ms)) for name, ep, ms in
                 (("encoder_msg_rate_ms", self.encoder_rate_endpoint, self.expect_encoder_ms),
                  ("heartbeat_msg_rate_ms", self.heartbeat_rate_endpoint, self.expect_heartbeat_ms)) if ep is not None]
+
+
+class OdriveAxisState(AxisState):
+    """The plain AxisState of an axis outside a feedback block, with the heartbeat's
+    fields (the block's slots hold them otherwise: hil/feedback_block.py)."""
+
+    __slots__ = ("hb_axis_state", "hb_axis_error", "procedure_result", "hb_receptions")
+
+    def __init__(self, name: str):
+        super().__init__(name)
+        self.hb_axis_state = self.hb_axis_error = self.procedure_result = self.hb_receptions = 0
 
 
 @register_profile
@@ -148,9 +160,13 @@ class OdriveProfile(DriveProfile):
                                       is_extended_id=False)
         self._k_pos = axis.direction * TWO_PI / axis.gear_ratio   # turns (motor) -> rad (wheel)
         # the axis' numbers in a slot of the gateway's feedback block (hil/feedback_block.py),
-        # which hil/_slcan.c decodes Encoder_Estimates and Heartbeat into
-        block = shared.setdefault("feedback_block", FeedbackBlock())
-        self.state = BlockAxisState(axis.name, block, block.allocate(axis_params(axis, self._k_pos, self._jump_rad)))
+        # which hil/_slcan.c decodes Encoder_Estimates and Heartbeat into; without the C
+        # paths a plain state, which the Python decoders read and write directly
+        if fb.in_use():
+            block = shared.setdefault("feedback_block", FeedbackBlock())
+            self.state = BlockAxisState(axis.name, block, block.allocate(axis_params(axis, self._k_pos, self._jump_rad)))
+        else:
+            self.state = OdriveAxisState(axis.name)
         self.hb_axis_state = 0
         self.hb_axis_error = 0
         self.procedure_result = 0
@@ -170,7 +186,7 @@ class OdriveProfile(DriveProfile):
     def fast_ids(self) -> dict[int, int]:
         """{11-bit id: slot * 4 + kind} of the frames hil/_slcan.c decodes into this axis'
         slot (hil/feedback_block.py); none for a subclass, whose decoding may differ."""
-        if type(self) is not OdriveProfile:
+        if type(self) is not OdriveProfile or not isinstance(self.state, BlockAxisState):
             return {}
         k = self.state.slot
         return {oc.frame_id(self.node, oc.ENCODER_ESTIMATES): 4 * k + KIND_ENCODER,
@@ -178,7 +194,7 @@ class OdriveProfile(DriveProfile):
 
     fast_names = AXIS_STATE_NAMES      # Heartbeat's Axis_State -> drive_status, as on_frame names it
 
-    # the heartbeat's fields live in the axis' slot (the C path writes them there)
+    # the heartbeat's fields live in the axis' state (in a block: its slot, which C writes)
     hb_axis_state = property(lambda s: s.state.hb_axis_state, lambda s, v: setattr(s.state, "hb_axis_state", v))
     hb_axis_error = property(lambda s: s.state.hb_axis_error, lambda s, v: setattr(s.state, "hb_axis_error", v))
     procedure_result = property(lambda s: s.state.procedure_result,
