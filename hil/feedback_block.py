@@ -1,5 +1,5 @@
 """Preallocated per-axis feedback arrays that the C frame path (hil/_slcan.c
-``dispatch`` with ``fast``, ``health``) and the Python one share.
+``dispatch`` / ``feed`` with ``fast``, ``health``, ``pull``) and the Python one share.
 
 An axis whose profile decodes its cyclic feedback in C (the ODrive profile:
 Encoder_Estimates and Heartbeat) keeps the numbers of its :class:`AxisState` in one
@@ -11,8 +11,10 @@ a remote or short frame, a refused reading, Get_Error, TxSdo) and every reader o
 ``p.state`` (health, start-up, the gateway slave, status) see the one copy. A
 cycle's decode then writes a few doubles in place instead of running a Python
 handler per frame (bench/RESULTS.md "HIL loop: feedback decode and health in C";
-tests/hil/test_feedback_block.py runs both paths on hand-checked and random frames
-and compares them bit for bit).
+tests/hil/test_feedback_block.py compares it bit for bit, on hand-checked and random
+frames, with gateways whose axes keep a plain AxisState and decode every frame in
+Python: what every axis does without hil/_slcan.c or with ``CFMMR_HIL_FEEDBACK=python``,
+:func:`in_use`).
 
 The layout constants below are hil/_slcan.c's enums; change both together.
 """
