@@ -21,11 +21,14 @@ from the injected monotonic clock (never ``msg.timestamp``, which is epoch).
 from __future__ import annotations
 
 import math
+from array import array
 from typing import Any, Callable, Mapping
 
 import can
 
+from . import can_compat, feedback_block
 from .config import GatewayConfig
+from .feedback_block import KIND_READER, FeedbackBlock, reader_spec
 from .profiles.base import DriveProfile, make_profile
 from .profiles.dbc import SignalReader
 from .rt import ManualClock, MonotonicClock
@@ -81,20 +84,48 @@ class Gateway:
         for i, axis in enumerate(cfg.axes):
             p = make_profile(axis, cfg, self._tx[axis.bus], shared)
             self.profiles.append(p)
-        self._bind_decoders()
+        # The feedback block (hil/feedback_block.py) of the axes whose cyclic feedback
+        # hil/_slcan.c decodes, per bus the table of their ids, and the health plan of
+        # those axes: (axis index, slot, conditioner), filled below.
+        self.block = shared.get("feedback_block")
+        # CFMMR_HIL_FEEDBACK=python (or no hil/_slcan.c): every frame through the profiles'
+        # Python decoders, health, pull and writes frame by frame (as before the block)
+        self.native_feedback = feedback_block.in_use()
+        self._fast_ids: dict[str, dict[int, int]] = {name: {} for name in self.buses}
+        self._fast_names: dict[str, dict] = {}
+        self._in_block: set[int] = set()
+        for i, (axis, p) in enumerate(zip(cfg.axes, self.profiles)):
+            ids = p.fast_ids() if self.block is not None and len(cfg.axes) <= 64 and self.native_feedback else {}
+            if ids:
+                self._fast_ids[axis.bus].update(ids)
+                self._fast_names[axis.bus] = type(p).fast_names
+                self._in_block.add(i)
+        self._fast: dict[str, tuple | None] = {}
         self.readers: list[SignalReader] = []
         groups: dict[tuple, list] = {}
         for s in cfg.signals:
             groups.setdefault((s.bus, s.file, s.message), []).append(s)
+        self._fast_readers: dict[str, list[tuple]] = {name: [] for name in self.buses}
         for (bus, _, _), sigs in groups.items():
             r = SignalReader(cfg, sigs)
             self.readers.append(r)
             self.dispatch[bus][r.frame_id] = r.on_frame
+            spec = reader_spec(r) if self.native_feedback else None
+            if spec is not None:               # its frames decoded in C too (hil/_slcan.c reader_frame)
+                self._fast_ids[bus][r.frame_id] = 4 * len(self._fast_readers[bus]) + KIND_READER
+                self._fast_readers[bus].append(spec)
+        if self.block is None and any(self._fast_readers.values()):
+            self.block = FeedbackBlock()       # no axis of the block: the readers' table alone
+        self._bind_decoders()
         n = len(cfg.axes)
         self.conditioners = [Conditioner(a.torque_limit_nm / a.gear_ratio, a.torque_slew_nm_per_s / a.gear_ratio, self.h)
                              for a in cfg.axes]
-        # per axis, bound once for _evaluate: (index, profile, axis, state, feedback timeout)
-        self._health = [(i, p, p.axis, p.state, p.axis.feedback_timeout_s) for i, p in enumerate(self.profiles)]
+        # per axis, bound once for _evaluate: (index, profile, axis, state, feedback timeout,
+        # whether hil/_slcan.c health() evaluates it)
+        self._health = [(i, p, p.axis, p.state, p.axis.feedback_timeout_s, i in self._in_block)
+                        for i, p in enumerate(self.profiles)]
+        self._plan = tuple((i, self.profiles[i].state.slot, self.conditioners[i]) for i in sorted(self._in_block))
+        self._all_in_block = len(self._in_block) == n
         # per axis, bound once for _write_active: (index, profile, conditioner, direction, gear ratio)
         self._chain = [(i, p, c, p.axis.direction, p.axis.gear_ratio)
                        for i, (p, c) in enumerate(zip(self.profiles, self.conditioners))]
@@ -102,7 +133,7 @@ class Gateway:
         self.tau_applied = [0.0] * n      # wheel side, after the chain
         self.saturated = [False] * n
         self.valid = [False] * n
-        self.age = [math.inf] * n
+        self.age = array("d", [math.inf] * n)     # a float per axis, written in place (also by C)
         self.max_age = 0.0
         self._torque_high_since = [math.inf] * n
         self._safe_stop_t0 = 0.0
@@ -120,8 +151,20 @@ class Gateway:
         # from start-up on (the blocking set-up before, e.g. CiA 402 SDO, needs each
         # request on the wire at once), flushed at the end of every write().
         self._deferring = [(name, b) for name, b in self.buses.items() if hasattr(b, "flush_deferred")]
+        # The cycle's torque frames in one C call (hil/can_compat.py put_torque_lines) when
+        # every axis is an ODrive axis of the block on one bus that batches its writes:
+        # (bus, the Set_Input_Torque ids in axis order, the motor-side torques).
+        self._torque_batch = None
+        if self._all_in_block and len(self.buses) == 1:
+            (bus,) = self.buses.values()
+            if hasattr(bus, "put_torque_lines"):
+                self._torque_batch = (bus, tuple(p.torque_msg.arbitration_id for p in self.profiles), [0.0] * n)
         # Per bus, bound once: its dispatch table and the transport's bulk receive if it has one.
-        self._rx = [(name, b, self.dispatch[name], getattr(b, "drain", None)) for name, b in self.buses.items()]
+        self._bind_rx()
+
+    def _bind_rx(self) -> None:
+        self._rx = [(name, b, self.dispatch[name], getattr(b, "drain", None), self._fast.get(name))
+                    for name, b in self.buses.items()]
 
     # ------------------------------------------------------------------ context manager
     def __enter__(self) -> "Gateway":
@@ -177,6 +220,13 @@ class Gateway:
         for i, (axis, p) in enumerate(zip(self.cfg.axes, self.profiles)):
             for cid in p.rx_ids():
                 self.dispatch[axis.bus][cid] = self._decoder(i, p) if self._feedback_log is not None else p.on_frame
+        # the C decode of the cyclic feedback: off while a feedback log is kept (every
+        # reading then goes through the logging wrapper)
+        self._fast = {bname: self.block.fast_args(self.block.id_table(ids), self._fast_names.get(bname, {}),
+                                                  tuple(self._fast_readers[bname]))
+                      for bname, ids in self._fast_ids.items() if ids and self._feedback_log is None}
+        if hasattr(self, "_rx"):
+            self._bind_rx()
 
     def _decoder(self, i: int, p: DriveProfile) -> Callable[[can.Message, float], None]:
         def decode(msg: can.Message, now: float) -> None:
@@ -331,12 +381,13 @@ class Gateway:
         cap = self.cfg.realtime.max_rx_per_cycle
         c = self.counters
         capped = False
-        for bname, bus, table, drain in self._rx:
+        for bname, bus, table, drain, fast in self._rx:
             if drain is not None:
                 # The transport's bulk receive (hil/can_compat.py: SLCAN): every pending
-                # frame straight to its handler, no can.Message built per frame.
+                # frame straight to its handler, no can.Message built per frame; with
+                # ``fast``, the cyclic feedback of the block's axes decoded in C.
                 try:
-                    n, unknown = drain(table, now, cap)
+                    n, unknown = drain(table, now, cap, fast)
                 except (can.CanError, OSError, ValueError) as exc:      # ValueError: a malformed line
                     self._fault(FaultClass.C, None, f"recv() failed on bus {bname!r}: {exc}")
                     continue
@@ -347,6 +398,7 @@ class Gateway:
                 c["rx_frames"] += n
                 continue
             n = 0
+            native = can_compat._native if fast is not None else None
             while n < cap:
                 try:
                     msg = bus.recv(0.0)
@@ -358,6 +410,8 @@ class Gateway:
                 n += 1
                 if msg.is_error_frame:
                     self._on_error_frame(bname, msg)
+                    continue
+                if native is not None and native.feed(fast, msg, now):   # the block's feedback, in C
                     continue
                 handler = table.get(msg.arbitration_id)
                 if handler is None:
@@ -390,17 +444,36 @@ class Gateway:
         max_age = 0.0
         valid, ages, high = self.valid, self.age, self._torque_high_since
         frozen = sft.frozen_timeout_s
-        for i, p, a, st, timeout in self._health:
-            age = now - st.pos_time
-            fresh = age <= timeout
-            valid[i] = fresh and not st.jump and not st.rejected_now
-            st.jump = False
-            st.rejected_now = False
-            ages[i] = age
-            if age > max_age and st.fb_count:
-                max_age = age
-            if not active:
-                continue
+        c = can_compat._native
+        mask = 0
+        in_c = c is not None and bool(self._plan)
+        if in_c:
+            # the block's axes in C (hil/_slcan.c health): valid, age, the flags cleared, and
+            # the axes whose checks below must run (a fault or a warning to name)
+            blk = self.block
+            mask = c.health(blk.d, blk.i, blk.p, self._plan, now, active, frozen, self.h, sft.saturation_warn_s,
+                            high, valid, ages, blk.max_age)
+            max_age = blk.max_age[0]
+            if not mask and self._all_in_block:
+                self.max_age = max_age
+                return
+        for i, p, a, st, timeout, in_block in self._health:
+            if in_c and in_block:
+                if not mask >> i & 1:
+                    continue
+                age = now - st.pos_time          # as health() computed it, for the messages
+                fresh = age <= timeout
+            else:
+                age = now - st.pos_time
+                fresh = age <= timeout
+                valid[i] = fresh and not st.jump and not st.rejected_now
+                st.jump = False
+                st.rejected_now = False
+                ages[i] = age
+                if age > max_age and st.fb_count:
+                    max_age = age
+                if not active:
+                    continue
             if not fresh:
                 self._fault(FaultClass.B, a.name, f"feedback stale: age {age * 1e3:.0f} ms > {a.feedback_timeout_s * 1e3:.0f} ms")
                 continue
@@ -517,12 +590,18 @@ class Gateway:
         thr = self.cfg.safety.frozen_min_torque_nm
         cmd, applied, saturated, high = self.tau_cmd, self.tau_applied, self.saturated, self._torque_high_since
         inf = math.inf
+        batch = self._torque_batch
+        taus = batch[2] if batch is not None and batch[0].defer_writes and can_compat._native is not None else None
         # the chain of every axis inline (wheel_to_motor, condition, write, _record_applied
-        # with the same expressions): the per-cycle path without a call per step
+        # with the same expressions): the per-cycle path without a call per step; with
+        # ``taus`` the frames are written after the loop, in one call
         for i, p, c, d, g in self._chain:
             c.scale = scale
             tau_m = c.condition(d * cmd[i] / g, True)
-            p.write(tau_m, now)
+            if taus is None:
+                p.write(tau_m, now)
+            else:
+                taus[i] = tau_m
             w = d * tau_m * g
             applied[i] = w
             saturated[i] = c.saturated
@@ -531,6 +610,12 @@ class Gateway:
                     high[i] = now
             else:
                 high[i] = inf
+        if taus is not None:
+            if batch[0].put_torque_lines(batch[1], taus):
+                self.counters["tx_frames"] += len(taus)
+            else:                      # a torque beyond float32 (never within the limits): the reference's path
+                for p, t in zip(self.profiles, taus):
+                    p.write(t, now)
 
     def _record_applied(self, i, a, c, tau_m, now, thr) -> None:
         w = a.direction * tau_m * a.gear_ratio
