@@ -22,8 +22,7 @@
   (key, worker, pid); `run_dask`'s on_started receives them.
 
 A scheduler address "local:N" starts a `distributed.LocalCluster` of N worker
-processes on loopback for the campaign (docs/campaigns.md), forked from a
-server that imported what they run (orchestrator.campaign_forkserver).
+processes on loopback for the campaign (docs/campaigns.md).
 """
 from __future__ import annotations
 
@@ -40,11 +39,10 @@ from typing import Any, Callable, Iterator, Mapping
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from . import campaign_forkserver
-from .campaign_forkserver import LOCAL_PREFIX
 from .trial import Recording, Trial, TrialResult, place, run_trial
 
 STARTED_TOPIC = "cfmmr-trial-started"
+LOCAL_PREFIX = "local:"
 RESULTS = ("auto", "client", "shared")
 PLUGIN_NAME = "cfmmr-ship-fmus"
 #: preload (script text) of a local cluster's workers: they share the terminal's
@@ -176,12 +174,9 @@ def connect(address: str) -> Iterator[Any]:
         level = quiet.level
         quiet.setLevel(logging.ERROR)   # the campaign's progress line is the console output
         try:
-            with dask.config.set({**LOCAL_CONFIG, **campaign_forkserver.start()}):
-                # env: a worker forked from the server starts with the server's environment;
-                # the nanny sets this process's on it, as a spawned worker would inherit it
+            with dask.config.set(LOCAL_CONFIG):
                 with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=":0", preload=[LOCAL_WORKER_SETUP],
-                                  env=dict(os.environ)) as cluster, \
+                                  dashboard_address=":0", preload=[LOCAL_WORKER_SETUP]) as cluster, \
                         Client(cluster) as client:
                     yield client
         finally:

@@ -107,7 +107,7 @@ def _count_finished(out: Path) -> int:
 
 
 def _main(args: argparse.Namespace, out: Path) -> int:
-    from . import campaign, campaign_forkserver, table1
+    from . import campaign, table1
     from .fig6 import CampaignFig6
     from .fmi3.types import INT32
 
@@ -149,8 +149,6 @@ def _main(args: argparse.Namespace, out: Path) -> int:
     # The workers start (and import what a trial runs) while this process checks
     # the FMUs and the recording and plans the campaign folder.
     pool = None if args.dask else campaign.start_pool(min(args.workers or os.cpu_count() or 1, len(trials)))
-    if args.dask and args.dask.startswith(campaign_forkserver.LOCAL_PREFIX):
-        campaign_forkserver.start()    # a local cluster's workers fork from it
     try:
         fmu_dir = _ensure_fmus(trials)
         _check_recording(trials[0], recording, fmu_dir)

@@ -6,9 +6,7 @@
         Parquet encodings considered (why byte-stream-split + zstd).
     .venv/bin/python bench/campaign/bench_campaign.py sweep --trials 200 --stop-time 10 [--on pool|dask-cluster]
         a sweep of N trials on a Dask LocalCluster of 2 worker processes that the
-        campaign starts (local:2, its workers forked from the fork server started at
-        the clock's start, as `cfmmr campaign --dask local:N` does:
-        orchestrator/campaign_forkserver.py; with --on dask-cluster, one started before the
+        campaign starts (local:2; with --on dask-cluster, one started before the
         clock, as a shared scheduler is; or, with --on pool, the campaign's process
         pool of 2 workers): wall time, per-trial
         overhead beyond the stepping loop (scheduling, FMU load, writing,
@@ -40,7 +38,6 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bytecode import byte_compile  # noqa: E402  (bench/bytecode.py)
 
-from cfmmr.orchestrator import campaign_forkserver
 from cfmmr.orchestrator.campaign import Recording, Trial, run_campaign, run_trial, start_pool
 from cfmmr.orchestrator.recorder import TIMESERIES, export_csv, read_timeseries
 from cfmmr.orchestrator.table1 import scenario_dir
@@ -138,8 +135,6 @@ def sweep(args) -> dict:
                 # as `cfmmr campaign` does: the pool's workers start before the campaign is planned
                 where = {"workers": args.workers, "pool": start_pool(min(args.workers, len(trials)))}
             elif args.on == "dask":
-                # as `cfmmr campaign --dask local:N` does: the workers' fork server starts first
-                campaign_forkserver.start()
                 where = {"dask_address": f"local:{args.workers}"}
             else:   # the same machine: the workers write the trial folders themselves
                 where = {"dask_address": cluster.scheduler_address, "dask_results": "shared"}
