@@ -182,10 +182,11 @@ static void wheel_law(const double *P, const wheel_state *st, double *hist, doub
     const double hb = h * 2.0 * Vt / length;
     jx = (jx + h * u) / (1.0 + hb);
     jy = (jy + h * wy) / (1.0 + hb);
-    /* Soil: the shear of the scaled displacement (j_x, rho j_y), along it. */
-    const double rho = soil ? P[P_RHO] : 1.0;
+    /* The shear of the scaled displacement (j_x, rho j_y), along it (rho = 1, carpet's:
+     * |j|, exactly). */
+    const double rho = P[P_RHO];
     const double rjy = rho * jy;
-    const double J = soil ? sqrt(jx * jx + rjy * rjy) : sqrt(jx * jx + jy * jy);
+    const double J = sqrt(jx * jx + rjy * rjy);
     double cap, resist, secant;
     if (soil) {
         const double inv_K = P[P_INV_K];
@@ -205,7 +206,7 @@ static void wheel_law(const double *P, const wheel_state *st, double *hist, doub
     }
     double den = 1.0 + hb + h * hk_x * secant;
     double fx = secant * (jx + h * (2.0 * u - hs[2] + hk_x * hs[4])) / den;
-    const double lateral = soil ? secant * rho : secant;
+    const double lateral = secant * rho;
     den = 1.0 + hb + h * hk_y * lateral;
     double fy = lateral * (jy + h * (2.0 * wy - hs[3] + hk_y * hs[5])) / den;
     const double mag2 = fx * fx + fy * fy;

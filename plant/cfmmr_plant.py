@@ -206,27 +206,19 @@ class CfmmrPlant:
         # The wheel-terrain law (None: PyBullet's rigid Coulomb contact).
         self.surface = (TERRAIN_SURFACES[self.terrain.name] if uses_soil_law(model.contact, self.terrain.name)
                         else None)
-        if shear_deformation_modulus is not None:
-            # A user's own sand: Janosi-Hanamoto's K instead of the published one.
-            k = _check_real("shear_deformation_modulus", shear_deformation_modulus)
+        # A user's own sand: Janosi-Hanamoto's K instead of the published one; a lateral
+        # K_y of its own (plant/soil.py BekkerSoil.K_y; none: the soil's).
+        for name, field, value in (("shear_deformation_modulus", "K", shear_deformation_modulus),
+                                   ("lateral_shear_deformation_modulus", "K_y", lateral_shear_deformation_modulus)):
+            if value is None:
+                continue
+            k = _check_real(name, value)
             if k <= 0:
-                raise ValueError(f"shear_deformation_modulus must be positive, got {shear_deformation_modulus!r}")
+                raise ValueError(f"{name} must be positive, got {value!r}")
             if not isinstance(self.surface, BekkerSoil):
-                raise ValueError(f"shear_deformation_modulus is a soil's (terrain sand or sand_rock with "
-                                 f"contact = soil); terrain {self.terrain.name!r} with contact "
-                                 f"{model.contact!r} has none")
-            self.surface = replace(self.surface, K=k)
-        if lateral_shear_deformation_modulus is not None:
-            # A lateral K_y of its own (plant/soil.py BekkerSoil.K_y); none: K sideways too.
-            k = _check_real("lateral_shear_deformation_modulus", lateral_shear_deformation_modulus)
-            if k <= 0:
-                raise ValueError("lateral_shear_deformation_modulus must be positive, got "
-                                 f"{lateral_shear_deformation_modulus!r}")
-            if not isinstance(self.surface, BekkerSoil):
-                raise ValueError(f"lateral_shear_deformation_modulus is a soil's (terrain sand or sand_rock "
-                                 f"with contact = soil); terrain {self.terrain.name!r} with contact "
-                                 f"{model.contact!r} has none")
-            self.surface = replace(self.surface, K_y=k)
+                raise ValueError(f"{name} is a soil's (terrain sand or sand_rock with contact = soil); "
+                                 f"terrain {self.terrain.name!r} with contact {model.contact!r} has none")
+            self.surface = replace(self.surface, **{field: k})
         if pressure_sinkage is not None:
             # A diameter-dependent pressure-sinkage law instead of Bekker's (plant/soil.py).
             if not isinstance(pressure_sinkage, DiameterSinkage) or not isinstance(self.surface, BekkerSoil):

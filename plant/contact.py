@@ -202,7 +202,6 @@ class WheelTerrainContact:
             inv_exponent = 1.0 / exponent
             resistance_gain, tan_phi, cohesion_width = ws.resistance_gain, ws.tan_phi, surf.c * ws.width
             inv_K = 1.0 / surf.K
-            rho = self.lateral_ratio
         else:
             mu, c_s, c_rr = surf.mu, surf.slip_stiffness, surf.rolling_resistance
             k_n = surf.normal_stiffness
@@ -210,6 +209,7 @@ class WheelTerrainContact:
         c_n = self.normal_damping
         hist, last = self._history, self._last
         w_max = self.max_load
+        rho = self.lateral_ratio
         n_wheels = self.n_wheels
         torques = [0.0] * n_wheels
         # Per axle: sum of the wheel forces, their left-right difference (times the
@@ -269,13 +269,10 @@ class WheelTerrainContact:
             # (backward Euler of dj/dt = w - beta j).
             jx = (jx + h * u) / (1.0 + hb)
             jy = (jy + h * wy) / (1.0 + hb)
-            if ws is not None:
-                # The shear of the scaled displacement (j_x, rho j_y), along it: the
-                # lateral stiffness is rho times the longitudinal (rho = 1: |j|).
-                rjy = rho * jy
-                J = sqrt(jx * jx + rjy * rjy)
-            else:
-                J = sqrt(jx * jx + jy * jy)
+            # The shear of the scaled displacement (j_x, rho j_y), along it: the lateral
+            # stiffness is rho times the longitudinal (rho = 1, carpet's: |j|, exactly).
+            rjy = rho * jy
+            J = sqrt(jx * jx + rjy * rjy)
             if ws is not None:
                 cap = cohesion_width * length + W * tan_phi        # H_max = c A + W tan phi
                 resist = resistance_gain * z ** n1          # the rut of the slip-sinkage
@@ -293,7 +290,7 @@ class WheelTerrainContact:
             # plant/contact.py docstring): F = c j_{n+1}.
             den = 1.0 + hb + h * hk_x * secant
             fx = secant * (jx + h * (2.0 * u - hist[i + 2] + hk_x * hist[i + 4])) / den
-            lateral = secant * rho if ws is not None else secant
+            lateral = secant * rho
             den = 1.0 + hb + h * hk_y * lateral
             fy = lateral * (jy + h * (2.0 * wy - hist[i + 3] + hk_y * hist[i + 5])) / den
             mag2 = fx * fx + fy * fy
