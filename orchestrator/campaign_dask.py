@@ -62,10 +62,31 @@ def dask_setup(worker):
 """
 
 
-#: the dask config of a "local:N" cluster: one rerun of a lost worker's trial, and no
+#: dask's nanny sets glibc's malloc trim threshold of its worker to 65536 B before it
+#: starts it (distributed.nanny.pre-spawn-environ). That fixes the threshold (glibc then
+#: stops adapting it and its mmap threshold to the program) and returns every freed
+#: block at the heap's top above 64 KiB to the kernel, so a trial's Parquet write,
+#: zstd's buffers and the recorder's arrays are mapped and zero-filled again in every
+#: trial (bench/RESULTS.md). None unsets it (dask's documented way): glibc keeps its
+#: own dynamic thresholds, as in the process pool's workers; dask's other pre-spawn
+#: variables stay.
+NO_MALLOC_TRIM = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+#: the worker's event-loop timers, each of which takes the GIL from the trial's thread
+#: whenever it fires: the 20 ms tick only measures how late the loop runs (for a
+#: warning above 3 s), the 100 ms memory monitor pauses, spills or ends a worker near
+#: its memory limit (a trial holds tens of MB), the 500 ms system monitor samples
+#: psutil for the dashboard. At dask's defaults a worker thread running pure Python
+#: loses 7.8 % of its time to them, at these 3 % (bench/RESULTS.md).
+WORKER_TIMERS = {"distributed.admin.tick.interval": "1s", "distributed.worker.memory.monitor-interval": "1s",
+                 "distributed.admin.system-monitor.interval": "2s"}
+#: the dask config of a "local:N" cluster: one rerun of a lost worker's trial, no
 #: statistical profiler in the workers (it samples every thread's stack every 10 ms,
-#: taking the GIL from the trial it would only describe; bench/campaign/bench_campaign.py)
-LOCAL_CONFIG = {"distributed.scheduler.allowed-failures": 1, "distributed.worker.profile.enabled": False}
+#: taking the GIL from the trial it would only describe; bench/campaign/bench_campaign.py),
+#: the workers' environment without the malloc trim threshold (NO_MALLOC_TRIM) and
+#: slower timers (WORKER_TIMERS); docs/campaigns.md gives the same settings for a
+#: cluster started by hand
+BASE_CONFIG = {"distributed.scheduler.allowed-failures": 1, "distributed.worker.profile.enabled": False}
+LOCAL_CONFIG = {**BASE_CONFIG, **NO_MALLOC_TRIM, **WORKER_TIMERS}
 
 
 def fmu_cache_dir(digest: str) -> Path:

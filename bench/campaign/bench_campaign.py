@@ -11,7 +11,14 @@
         pool of 2 workers): wall time, per-trial
         overhead beyond the stepping loop (scheduling, FMU load, writing,
         returning the files, the workers' start-up), and the time to print the
-        sweep table from trials.csv; then the same table for 10,000 rows.
+        sweep table from trials.csv; then the same table for 10,000 rows. With
+        --dask-defaults the Dask workers keep dask's malloc trim threshold and
+        timers (orchestrator/campaign_dask.py BASE_CONFIG instead of LOCAL_CONFIG).
+    .venv/bin/python bench/campaign/bench_campaign.py gil [--seconds 3]
+        the time a thread running pure Python loses per second (gaps above 50 us
+        between two clock reads): in a spawned process, in a Dask worker of
+        local:1 with dask's timers (BASE_CONFIG) and with the campaign's
+        (LOCAL_CONFIG), alternated.
     .venv/bin/python bench/campaign/bench_campaign.py overhead --trials 5 [--no-reuse]
         where a warm worker's time goes per trial, FMU instances reset and
         reused between trials (default) or new for each (--no-reuse).
@@ -34,6 +41,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from unittest import mock
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bytecode import byte_compile  # noqa: E402  (bench/bytecode.py)
@@ -122,19 +130,27 @@ def sweep(args) -> dict:
                 # a cluster that is running before the campaign (a shared scheduler's
                 # case): its start-up is not the campaign's; the workers are new
                 import dask
-                from cfmmr.orchestrator.campaign_dask import LOCAL_CONFIG, LOCAL_WORKER_SETUP
                 from distributed import LocalCluster
 
-                stack.enter_context(dask.config.set(LOCAL_CONFIG))
+                from cfmmr.orchestrator import campaign_dask
+
+                config = campaign_dask.BASE_CONFIG if args.dask_defaults else campaign_dask.LOCAL_CONFIG
+
+                stack.enter_context(dask.config.set(config))
                 cluster = stack.enter_context(LocalCluster(
                     n_workers=args.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                    dashboard_address=":0", preload=[LOCAL_WORKER_SETUP]))
+                    dashboard_address=":0", preload=[campaign_dask.LOCAL_WORKER_SETUP]))
             t0 = time.perf_counter()
             arrivals: list[float] = []
             if args.on == "pool":
                 # as `cfmmr campaign` does: the pool's workers start before the campaign is planned
                 where = {"workers": args.workers, "pool": start_pool(min(args.workers, len(trials)))}
             elif args.on == "dask":
+                # on the clock: `cfmmr campaign --dask` imports the Dask modules after it starts
+                from cfmmr.orchestrator import campaign_dask
+
+                if args.dask_defaults:
+                    stack.enter_context(mock.patch.object(campaign_dask, "LOCAL_CONFIG", campaign_dask.BASE_CONFIG))
                 where = {"dask_address": f"local:{args.workers}"}
             else:   # the same machine: the workers write the trial folders themselves
                 where = {"dask_address": cluster.scheduler_address, "dask_results": "shared"}
@@ -152,7 +168,7 @@ def sweep(args) -> dict:
         big_s = _big_table(root / "c", 10_000)
         per_trial_slot = wall * args.workers / len(results)
         out = {
-            "on": args.on, "trials": len(results), "failed": len(results) - len(ok), "workers": args.workers,
+            "on": args.on, "dask_defaults": args.dask_defaults, "trials": len(results), "failed": len(results) - len(ok), "workers": args.workers,
             "stop_time": args.stop_time, "wall_s": wall,
             "mean_step_s": statistics.fmean(step), "mean_trial_wall_s": statistics.fmean(trial_wall),
             "worker_slot_per_trial_s": per_trial_slot,
@@ -173,7 +189,7 @@ def sweep(args) -> dict:
         }
         print(text)
         print(f"{out['trials']} trials of {args.stop_time:g} s on {args.workers} workers "
-              f"({ON_LABEL[args.on]}): wall {wall:.1f} s; "
+              f"({ON_LABEL[args.on]}{', dask defaults' if args.dask_defaults and args.on != 'pool' else ''}): wall {wall:.1f} s; "
               f"per trial: stepping {out['mean_step_s']:.3f} s, whole trial in its worker "
               f"{out['mean_trial_wall_s']:.3f} s, worker time per trial {per_trial_slot:.3f} s -> overhead "
               f"{100 * out['overhead_fraction']:.1f} % of the stepping (in the worker "
@@ -186,6 +202,47 @@ def sweep(args) -> dict:
         return out
     finally:
         shutil.rmtree(root, ignore_errors=True)
+
+
+def lost_time(seconds: float) -> dict:
+    """Time per second that this thread, running pure Python, does not run: the
+    gaps above 50 us between two reads of the clock (another thread holding the GIL,
+    the kernel running something else)."""
+    end = time.perf_counter() + seconds
+    last = time.perf_counter()
+    lost, gaps = 0.0, 0
+    while last < end:
+        now = time.perf_counter()
+        if now - last > 50e-6:
+            lost += now - last
+            gaps += 1
+        last = now
+    return {"lost_ms_per_s": 1e3 * lost / seconds, "gaps_per_s": gaps / seconds}
+
+
+def gil(args) -> dict:
+    """lost_time in a spawned process and in a local:1 Dask worker with dask's
+    timers and with the campaign's, alternated --repeat times."""
+    import multiprocessing
+
+    from cfmmr.orchestrator import campaign_dask
+
+    arms = {"process": [], "dask worker, dask's timers": [], "dask worker, campaign's timers": []}
+    for _ in range(args.repeat):
+        with multiprocessing.get_context("spawn").Pool(1) as pool:
+            arms["process"].append(pool.apply(lost_time, (args.seconds,)))
+        for name, config in (("dask worker, dask's timers", campaign_dask.BASE_CONFIG),
+                             ("dask worker, campaign's timers", campaign_dask.LOCAL_CONFIG)):
+            with mock.patch.object(campaign_dask, "LOCAL_CONFIG", config), campaign_dask.connect("local:1") as client:
+                arms[name].append(client.submit(lost_time, args.seconds, pure=False).result())
+    out = {}
+    for name, runs in arms.items():
+        lost = [r["lost_ms_per_s"] for r in runs]
+        gaps = [r["gaps_per_s"] for r in runs]
+        out[name] = {"lost_ms_per_s": lost, "gaps_per_s": gaps}
+        print(f"{name:32s} lost {statistics.median(lost):6.1f} ms/s (runs {', '.join(f'{v:.1f}' for v in lost)}), "
+              f"{statistics.median(gaps):6.1f} gaps/s")
+    return out
 
 
 def _big_table(folder: Path, n: int) -> float:
@@ -307,6 +364,11 @@ def main() -> int:
     w.add_argument("--on", choices=("dask", "dask-cluster", "pool"), default="dask",
                    help="a Dask LocalCluster the campaign starts (local:N, default), one running "
                         "before the campaign starts (dask-cluster), or the campaign's process pool")
+    w.add_argument("--dask-defaults", action="store_true",
+                   help="Dask workers with dask's malloc trim threshold and timers (BASE_CONFIG)")
+    g = sub.add_parser("gil")
+    g.add_argument("--seconds", type=float, default=3.0)
+    g.add_argument("--repeat", type=int, default=3)
     o = sub.add_parser("overhead")
     o.add_argument("--trials", type=int, default=5)
     o.add_argument("--stop-time", type=float, default=10.0)
@@ -315,10 +377,11 @@ def main() -> int:
     t.add_argument("--rows", type=int, default=10_000)
     e = sub.add_parser("estimate")
     e.add_argument("--from", dest="source", required=True, help="JSON with 'storage' and 'sweep' results")
-    for p in (s, w, o, t, e):
+    for p in (s, w, o, t, e, g):
         p.add_argument("--json", type=Path, default=None, help="merge the figures into this JSON file")
     args = ap.parse_args()
-    out = {"storage": storage, "sweep": sweep, "overhead": overhead, "table": table, "estimate": estimate}[args.what](args)
+    out = {"storage": storage, "sweep": sweep, "overhead": overhead, "table": table, "estimate": estimate,
+           "gil": gil}[args.what](args)
     if args.json:
         data = json.loads(args.json.read_text()) if args.json.is_file() else {}
         data[args.what] = out

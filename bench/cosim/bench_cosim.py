@@ -13,7 +13,10 @@ Reports wall time of the stepping loop (initialization excluded), real-time
 factor (simulated s per wall s) and the ratios: full / plant alone (target
 <= 1.05, bench/RESULTS.md), as best over best and as the median of alternated
 pairs (--repeat R: R pairs of a co-simulation and a plant-alone replay, in flipped
-order every other repeat, so the VM's drift over the run cancels),
+order every other repeat, so the VM's drift over the run cancels), in wall-clock
+time and in the process's CPU time (time.process_time over the same loops: it
+leaves out the time the kernel or the hypervisor gives to anything else, which on
+a shared VM moves two runs seconds apart by more than the 5 % measured),
 the controller stack (K + 2 D + 2 S, their FMU calls through our master) / plant alone (target <= 5 %)
 and ours Jacobi / libcosim (same trajectory; target <= 1).
 
@@ -41,8 +44,10 @@ from pathlib import Path
 import numpy as np
 
 
-def plant_alone(scenario, torques: np.ndarray, outputs: list[str], check: dict[str, np.ndarray]) -> float:
-    """Step the plant FMU alone with the recorded torques; return the stepping wall time."""
+def plant_alone(scenario, torques: np.ndarray, outputs: list[str],
+                check: dict[str, np.ndarray]) -> tuple[float, float]:
+    """Step the plant FMU alone with the recorded torques; return the stepping's wall
+    time and the process's CPU time over it."""
     from cfmmr.orchestrator.master import step_fraction, tick_count
     from cfmmr.orchestrator.fmi2_slave import FmuSlave
 
@@ -64,7 +69,7 @@ def plant_alone(scenario, torques: np.ndarray, outputs: list[str], check: dict[s
     ix = outputs.index("x_R")
     pull()
     xr[0] = out_buf[ix]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(n):
         in_buf[:] = torques[k]
         push()
@@ -72,19 +77,40 @@ def plant_alone(scenario, torques: np.ndarray, outputs: list[str], check: dict[s
         step(t, ((k + 1) * B) / C - t)
         pull()
         xr[k + 1] = out_buf[ix]
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     plant.terminate()
     plant.free()
     if not np.array_equal(xr, check["plant.x_R"]):
         raise SystemExit("the replayed plant does not reproduce the co-simulated trajectory: "
                          f"max |dx_R| = {np.abs(xr - check['plant.x_R']).max():g}")
-    return wall
+    return wall, cpu
 
 
 #: wall time spent in the recorder's Python code during a run: Recorder.record (the Python
 #: loop's per-tick row) and Recorder.staged (the C loop's, every staging block of rows),
 #: writing a full chunk to timeseries.parquet included; the C loop's copy of each row is not in it
 RECORDING = {"seconds": 0.0}
+
+
+#: the process's CPU time over Master.run, the stepping loop that run.json's step_time
+#: times by the wall clock (the runner starts it right after recording row 0)
+STEPPING_CPU = {"seconds": 0.0}
+
+
+def _time_stepping_cpu() -> None:
+    """Add the process's CPU time over every Master.run call to STEPPING_CPU."""
+    from cfmmr.orchestrator.master import Master
+
+    run = Master.run
+
+    def timed(self, *args, **kwargs):
+        c0 = time.process_time()
+        try:
+            return run(self, *args, **kwargs)
+        finally:
+            STEPPING_CPU["seconds"] += time.process_time() - c0
+
+    Master.run = timed
 
 
 def _time_recording() -> None:
@@ -133,6 +159,7 @@ def main() -> int:
     tau_cols = [f"D{i}.tau_{s}" for i in (1, 2) for s in ("left", "right")]
     loops = ("native", "python") if args.loop == "both" else (args.loop,)
     _time_recording()
+    _time_stepping_cpu()
     results: dict[str, dict] = {}
     ratios: dict[str, dict] = {}
     with tempfile.TemporaryDirectory(prefix="cfmmr-bench-") as tmp:
@@ -143,14 +170,16 @@ def main() -> int:
                 # alternated pairs (co-simulation, then the plant alone on its torques; the
                 # order flips every repeat): this VM's speed drifts by several % over a
                 # minute, so each ratio is taken from two runs seconds apart
-                best, alone, pairs, taus = None, None, [], None
+                best, alone, pairs, cpu_pairs, taus = None, None, [], [], None
+                best_cpu, alone_cpu = None, None
                 for r in range(args.repeat):
-                    RECORDING["seconds"] = 0.0
+                    RECORDING["seconds"] = STEPPING_CPU["seconds"] = 0.0
                     first_alone = taus is not None and r % 2 == 1
-                    t_alone = plant_alone(sc, taus, plant_out, cols) if first_alone else None
+                    t_alone, c_alone = plant_alone(sc, taus, plant_out, cols) if first_alone else (None, None)
                     res = run(sc, out_dir=Path(tmp) / f"{loop}-{alg}-{r}", quiet=True, algorithm=alg)
                     info = json.loads((res.out_dir / "run.json").read_text())
                     info["recording_time"] = RECORDING["seconds"]
+                    c_full = STEPPING_CPU["seconds"]
                     if res.status != "ok":
                         raise SystemExit(f"{alg} run failed: {res.message}")
                     if taus is None:
@@ -160,9 +189,12 @@ def main() -> int:
                         taus = np.column_stack([cols[c] for c in tau_cols])
                         taus = taus[1:] if alg == "gauss-seidel" else taus[:-1]
                     if t_alone is None:
-                        t_alone = plant_alone(sc, taus, plant_out, cols)
+                        t_alone, c_alone = plant_alone(sc, taus, plant_out, cols)
                     pairs.append(info["step_time"] / t_alone)
+                    cpu_pairs.append(c_full / c_alone)
                     alone = t_alone if alone is None else min(alone, t_alone)
+                    alone_cpu = c_alone if alone_cpu is None else min(alone_cpu, c_alone)
+                    best_cpu = c_full if best_cpu is None else min(best_cpu, c_full)
                     if best is None or info["step_time"] < best[1]["step_time"]:
                         best = (res, info)
                 res, info = best
@@ -170,8 +202,8 @@ def main() -> int:
                                         "instance_time": info["instance_time"], "E": (res.summary or {}).get("E"),
                                         "recording_time": info["recording_time"],
                                         "run_json_step_over_plant": info["step_time"] / info["instance_time"]["plant"],
-                                        "pair_ratios": pairs}
-                res_l[f"plant-alone-{alg}"] = {"step_time": alone, "rtf": sim / alone}
+                                        "pair_ratios": pairs, "cpu_time": best_cpu, "cpu_pair_ratios": cpu_pairs}
+                res_l[f"plant-alone-{alg}"] = {"step_time": alone, "rtf": sim / alone, "cpu_time": alone_cpu}
             results[loop] = res_l
         os.environ.pop(LOOP_ENV, None)
         best = None
@@ -216,6 +248,17 @@ def main() -> int:
               f"({', '.join(f'{x:.3f}' for x in res_l['ours-gauss-seidel']['pair_ratios'])}), "
               f"Jacobi {r['full_jacobi_over_plant_alone_pair_median']:.3f} "
               f"({', '.join(f'{x:.3f}' for x in res_l['ours-jacobi']['pair_ratios'])}) (target <= 1.05)")
+        for alg, short in (("gauss-seidel", "gs"), ("jacobi", "jacobi")):
+            cp = res_l[f"ours-{alg}"]["cpu_pair_ratios"]
+            r[f"full_{short}_over_plant_alone_cpu_best"] = (res_l[f"ours-{alg}"]["cpu_time"]
+                                                           / res_l[f"plant-alone-{alg}"]["cpu_time"])
+            r[f"full_{short}_over_plant_alone_cpu_pair_median"] = float(np.median(cp))
+        print("full co-simulation / plant alone in CPU time: best over best "
+              f"GS {r['full_gs_over_plant_alone_cpu_best']:.3f}, Jacobi {r['full_jacobi_over_plant_alone_cpu_best']:.3f}; "
+              f"median of the pairs GS {r['full_gs_over_plant_alone_cpu_pair_median']:.3f} "
+              f"({', '.join(f'{x:.3f}' for x in res_l['ours-gauss-seidel']['cpu_pair_ratios'])}), "
+              f"Jacobi {r['full_jacobi_over_plant_alone_cpu_pair_median']:.3f} "
+              f"({', '.join(f'{x:.3f}' for x in res_l['ours-jacobi']['cpu_pair_ratios'])}) (target <= 1.05)")
         print(f"run.json step_time / the plant's instance_time: GS {r['run_json_step_over_plant_gs']:.3f}, "
               f"Jacobi {r['run_json_step_over_plant_jacobi']:.3f} (target <= 1.05)")
         print(f"ours / libcosim: Jacobi {r['ours_jacobi_over_libcosim']:.2f} (same trajectory: "

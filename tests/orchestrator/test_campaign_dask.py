@@ -212,6 +212,32 @@ def test_a_dask_worker_keeps_its_fmu_instances_from_task_to_task(tmp_path, fmu_d
     assert (after[0] - before[0], after[1] - before[1]) == (6, 12)
 
 
+def _worker_environment() -> dict:
+    import os
+
+    from distributed import get_worker
+
+    timers = {name: get_worker().periodic_callbacks[name].callback_time
+              for name in ("tick", "memory_monitor", "monitor")}
+    return {"trim": os.environ.get("MALLOC_TRIM_THRESHOLD_"), "omp": os.environ.get("OMP_NUM_THREADS"),
+            "timers": timers}
+
+
+def test_a_local_cluster_worker_keeps_glibc_trimming_and_slow_timers(monkeypatch):
+    """A "local:N" worker starts without dask's fixed malloc trim threshold but with
+    dask's other pre-spawn settings, and its event-loop timers fire every 1 s (tick,
+    memory monitor) and 2 s (system monitor) instead of every 20, 100 and 500 ms
+    (orchestrator/campaign_dask.py NO_MALLOC_TRIM, WORKER_TIMERS)."""
+    from cfmmr.orchestrator.campaign_dask import connect
+
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    assert dask.config.get("distributed.nanny.pre-spawn-environ")["MALLOC_TRIM_THRESHOLD_"] == 65536
+    with connect("local:1") as client:
+        env = client.submit(_worker_environment, pure=False).result()
+    assert env == {"trim": None, "omp": "1",
+                   "timers": {"tick": 1000, "memory_monitor": 1000, "monitor": 2000}}
+
+
 def test_auto_results_are_shared_on_a_local_cluster_only():
     from cfmmr.orchestrator.campaign_dask import resolve_results
 
