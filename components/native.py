@@ -26,7 +26,7 @@ __all__ = ["SOURCE_DIR", "SOURCES", "HEADERS", "NAXLE_TIERS", "NativeError", "co
            "columns", "contract_name", "parse_headers"]
 
 SOURCE_DIR = Path(__file__).with_name("c")
-SOURCES = ("cfmmr_common.c", "cfmmr_frame.c", "cfmmr_kinematic.c", "cfmmr_dynamic.c",
+SOURCES = ("cfmmr_common.c", "cfmmr_decimal.c", "cfmmr_frame.c", "cfmmr_kinematic.c", "cfmmr_dynamic.c",
            "cfmmr_fusion.c", "cfmmr_naxle_kinematic.c", "cfmmr_naxle_dynamic.c",
            "cfmmr_naxle_fusion.c")
 HEADERS = ("cfmmr_common.h", "cfmmr_frame.h", "cfmmr_kinematic.h", "cfmmr_dynamic.h",

@@ -6,9 +6,9 @@
  * a Householder QR and Newton on P_16, equal to rounding (~1e-16 relative).
  * Symmetric 3 x 3 matrices are 6-arrays of the upper triangle (11,12,13,22,23,33). */
 #include "cfmmr_fusion.h"
+#include "cfmmr_decimal.h"
 #include "cfmmr_internal.h"
 
-#include <locale.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -1022,9 +1022,10 @@ void cfmmr_fusion_outputs(const CfmmrFusionState *s, CfmmrFusionOutputs *out)
  * around it; a blank field is skipped. A number is
  *     [+-]? (digits ['.' digits?] | '.' digits) ([eE] [+-]? digits)?
  * of at most GAUGE_NUMBER_MAX characters, '.' the decimal point whatever the
- * host's locale (an FMU host may run under a locale whose decimal point is ',').
+ * host's locale (an FMU host may run under a locale whose decimal point is ','),
+ * converted to the nearest double as float() does (cfmmr_decimal.h).
  * No hexadecimal, inf, nan or digit separators. At most MAXG numbers. */
-#define GAUGE_NUMBER_MAX 1023
+#define GAUGE_NUMBER_MAX CFMMR_DECIMAL_MAX
 
 static int is_digit(char ch) { return ch >= '0' && ch <= '9'; }
 
@@ -1052,17 +1053,6 @@ static size_t scan_number(const char *c)
         n = m;
     }
     return n;
-}
-
-/* strtod of the n characters at c (a scanned number), '.' as the decimal point. */
-static double convert_number(const char *c, size_t n)
-{
-    char buf[GAUGE_NUMBER_MAX + 1];
-    size_t i;
-    for (i = 0; i < n; ++i)
-        buf[i] = c[i] == '.' ? *localeconv()->decimal_point : c[i];
-    buf[n] = '\0';
-    return strtod(buf, NULL);
 }
 
 int cfmmr_fusion_parse_gauge_positions(const char *text, CfmmrFusionParams *p, char *err,
@@ -1093,7 +1083,7 @@ int cfmmr_fusion_parse_gauge_positions(const char *text, CfmmrFusionParams *p, c
         if (n == MAXG)
             return cfmmr_fail(err, nerr, CFMMR_ERR_PARAM,
                               "parameter gauge_positions has more than %d stations", MAXG);
-        t.gauge_positions[n++] = convert_number(c, len);
+        t.gauge_positions[n++] = cfmmr_decimal_to_double(c, len);
         c += len;
         while (*c == ' ' || *c == '\t')
             ++c;

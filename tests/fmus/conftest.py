@@ -1,7 +1,10 @@
 """Session fixtures for the FMU conformance tests (fmu_harness.py): each FMU is
-built once into a temporary folder; the C host is compiled once with `cc`."""
+built once into a temporary folder; the C host is compiled once with `cc`; wine
+runs with a private prefix per module that asks for it."""
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
 from pathlib import Path
 from typing import Callable
@@ -9,6 +12,7 @@ from typing import Callable
 import pytest
 
 from cfmmr.fmus.native import fmi_headers
+from external import need
 
 HERE = Path(__file__).parent
 
@@ -40,3 +44,19 @@ def c_host(tmp_path_factory: pytest.TempPathFactory) -> Path:
     subprocess.run(["cc", "-O1", "-Wall", "-Werror", f"-I{fmi_headers()}", "-o", str(exe),
                     str(HERE / "host.c"), "-ldl"], check=True, capture_output=True, text=True)
     return exe
+
+
+@pytest.fixture(scope="module")
+def wine(tmp_path_factory: pytest.TempPathFactory):
+    """wine with a private prefix, initialised once (wineboot) and kept up by one
+    persistent wineserver for the module. Wine's helper processes inherit the
+    standard streams, so output goes to files, never to pipes we would wait on."""
+    path = need("wine", "runs the win64 host and binaries")
+    env = {**os.environ, "WINEPREFIX": str(tmp_path_factory.mktemp("wineprefix")), "WINEDEBUG": "-all",
+           "WINEDLLOVERRIDES": "mscoree,mshtml="}
+    server = shutil.which("wineserver") or "wineserver"
+    quiet = {"stdin": subprocess.DEVNULL, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    subprocess.run([server, "-p"], env=env, timeout=60, **quiet)
+    subprocess.run([path, "wineboot", "--init"], env=env, timeout=300, **quiet)
+    yield path, env
+    subprocess.run([server, "-k"], env=env, timeout=60, **quiet)

@@ -16,7 +16,6 @@ the test with the reason; under CI=true it is a failure (.ci/run installs them).
 """
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
@@ -154,22 +153,6 @@ def win64_host(tmp_path_factory: pytest.TempPathFactory) -> Path:
     subprocess.run([cc, "-std=c99", "-O1", "-Wall", "-Werror", f"-I{fmi_headers()}", "-o", str(exe),
                     str(HERE / "host_checks.c"), "-static"], check=True, capture_output=True, text=True)
     return exe
-
-
-@pytest.fixture(scope="module")
-def wine(tmp_path_factory: pytest.TempPathFactory):
-    """wine with a private prefix, initialised once (wineboot) and kept up by one
-    persistent wineserver for the module. Wine's helper processes inherit the
-    standard streams, so output goes to files, never to pipes we would wait on."""
-    path = need("wine", "runs the win64 host and binaries")
-    env = {**os.environ, "WINEPREFIX": str(tmp_path_factory.mktemp("wineprefix")), "WINEDEBUG": "-all",
-           "WINEDLLOVERRIDES": "mscoree,mshtml="}
-    server = shutil.which("wineserver") or "wineserver"
-    quiet = {"stdin": subprocess.DEVNULL, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
-    subprocess.run([server, "-p"], env=env, timeout=60, **quiet)
-    subprocess.run([path, "wineboot", "--init"], env=env, timeout=300, **quiet)
-    yield path, env
-    subprocess.run([server, "-k"], env=env, timeout=60, **quiet)
 
 
 @pytest.mark.parametrize("name", HOSTED)
