@@ -117,13 +117,8 @@ class TestDynamicControllerNaxle(NativeChecks, DynamicControllerNaxleCase):
 
 
 class TestSensorFusionNaxle(NativeChecks, SensorFusionNaxleCase):
-    """The native FMU (the only build of the N-axle types)."""
-
-    def test_is_at_most_100_kb(self, fmu) -> None:
-        """It carries the two-axle S core and the N-axle one (binaries and sources):
-        105 KB, over the 100 KB of the other native FMUs (a known miss, docs/fmus.md,
-        which says what it carries); held to 110 KB."""
-        assert fmu.stat().st_size <= 110 * 1024
+    """The native FMU (the only build of the N-axle types); at most 100 KB as the
+    others (NativeChecks), with the two-axle S core and the N-axle one."""
 
 
 class TestKinematicController3Axles(NativeChecks, KinematicController3AxlesCase):
