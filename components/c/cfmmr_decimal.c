@@ -132,11 +132,12 @@ double cfmmr_decimal_to_double(const char *c, size_t n)
         }
         e10 -= point;
         if (digits > 0 || c[i] != '0') {   /* leading zeros are no digits of D */
-            big_mul_add(&num, 10, (uint32_t)(c[i] - '0'));   /* fits: D < 10^1023 */
+            if (big_mul_add(&num, 10, (uint32_t)(c[i] - '0')))
+                return from_bits(NAN_BITS);
             ++digits;
         }
     }
-    if (i < n) {   /* the exponent, held at 10^6: beyond, 10^6 - 1023 decides as well */
+    if (i < n) {   /* the exponent, held below 10^6: beyond, the number is 0 or HUGE_VAL as well */
         int negative = 0, e = 0;
         ++i;
         if (i < n && (c[i] == '+' || c[i] == '-'))

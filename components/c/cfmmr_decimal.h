@@ -24,7 +24,9 @@ extern "C" {
 
 /* The double nearest the decimal number in c[0 .. n), n <= CFMMR_DECIMAL_MAX, of
  * the form [+-]? (digits ['.' digits?] | '.' digits) ([eE] [+-]? digits)? ('.' the
- * decimal point), which the caller has scanned. */
+ * decimal point), which the caller has scanned. NaN only where the big integers
+ * could not hold the value, which no text of at most CFMMR_DECIMAL_MAX characters
+ * needs (tests/fmus/test_decimal.py converts the largest ones). */
 double cfmmr_decimal_to_double(const char *c, size_t n);
 
 #ifdef __cplusplus

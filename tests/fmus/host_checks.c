@@ -25,21 +25,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#ifdef _WIN32
-#include <windows.h>
-typedef HMODULE lib_t;
-#define LIB_OPEN(path) LoadLibraryA(path)
-#define LIB_SYM(lib, name) ((void *)GetProcAddress((lib), (name)))
-#define PLATFORM_DIR "win64"
-#define LIB_SUFFIX ".dll"
-#else
-#include <dlfcn.h>
-typedef void *lib_t;
-#define LIB_OPEN(path) dlopen((path), RTLD_NOW | RTLD_LOCAL)
-#define LIB_SYM(lib, name) dlsym((lib), (name))
-#define PLATFORM_DIR "linux64"
-#define LIB_SUFFIX ".so"
-#endif
+#include "host_platform.h"
 
 #include "fmi2Functions.h"
 
