@@ -58,7 +58,7 @@ def _midpoint(x: float) -> Decimal:
 def _around(d: Decimal) -> list[str]:
     """d, and d one unit up and down in its last digit, in exponent form."""
     with localcontext() as ctx:
-        ctx.prec = 1200
+        ctx.prec = len(d.as_tuple().digits)
         return [format(t, "e") for t in (d, d.next_plus(), d.next_minus())]
 
 
