@@ -16,7 +16,7 @@ Python's float(), bit for bit:
 The oracle is float() of the text (correctly rounded, ties to even), which the
 Python twin (components.parameters.parse_gauge_positions) uses too. mingw-w64's
 own strtod, which the win64 DLLs linked before, rounds the subnormal ties
-(2^j - 1/2) * 2^-1074 (j = 1 .. 51; SUBNORMAL_TIES, of 758 characters and more,
+(2^j - 1/2) * 2^-1074 (j = 1 .. 50; SUBNORMAL_TIES, of 758 characters and more,
 so no FMU can be given one) to 2^-1022.
 """
 from __future__ import annotations
@@ -125,7 +125,7 @@ def conversion_texts(seed: int) -> list[str]:
               "9" * 1017 + "e-711", "9" * 1017 + "e-707", "1" * 1017 + "e-708", "9" * 1017 + "e-706"]
     texts += [_exact(_midpoint(1.7976931348623157e308 / 2))[:MAX_CHARS]]
     texts = [t for t in texts if len(t) <= MAX_CHARS]
-    assert len(texts) > 3000
+    assert len(texts) > 5000
     return texts
 
 
