@@ -28,6 +28,7 @@ import struct
 import subprocess
 from decimal import Decimal, localcontext
 from pathlib import Path
+from typing import Callable
 
 import pytest
 from fmpy import extract, read_model_description
@@ -191,16 +192,23 @@ def fmu_lines(seed: int, n_stations: int) -> list[tuple[str, tuple[float, ...]]]
 
 
 @pytest.fixture(scope="module")
-def hosts(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    out = tmp_path_factory.mktemp("host_parse")
-    src, inc = str(HERE / "host_parse.c"), f"-I{fmi_headers()}"
-    flags = ["-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", inc]
-    exes = {"linux64": out / "host_parse"}
-    subprocess.run(["cc", *flags, "-o", str(exes["linux64"]), src, "-ldl"], check=True, capture_output=True)
-    exes["win64"] = out / "host_parse.exe"
-    mingw = need("x86_64-w64-mingw32-gcc", "cross-compiles the win64 host")
-    subprocess.run([mingw, *flags, "-o", str(exes["win64"]), src, "-static"], check=True, capture_output=True)
-    return exes
+def hosts(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]:
+    """hosts(platform) -> host_parse for linux64 (cc) or win64 (mingw-w64), built once."""
+    out, built = tmp_path_factory.mktemp("host_parse"), {}
+    flags = ["-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", f"-I{fmi_headers()}", str(HERE / "host_parse.c")]
+
+    def get(platform: str) -> Path:
+        if platform not in built:
+            if platform == "win64":
+                cc, exe, libs = need("x86_64-w64-mingw32-gcc", "cross-compiles the win64 host"), \
+                    out / "host_parse.exe", ["-static"]
+            else:
+                cc, exe, libs = "cc", out / "host_parse", ["-ldl"]
+            subprocess.run([cc, *flags, "-o", str(exe), *libs], check=True, capture_output=True)
+            built[platform] = exe
+        return built[platform]
+
+    return get
 
 
 def _run_host(platform: str, host: Path, unzip: str, name: str, lines: list[str], tmp_path: Path,
@@ -233,7 +241,7 @@ def test_fmu_holds_float_of_every_station(name: str, platform: str, built_fmu, h
     default = next(v.start for v in read_model_description(unzip).modelVariables if v.name == "gauge_positions")
     lines = fmu_lines(2026, len(default.split(",")))    # one station per strain input, as the default
     assert sum(len(t) > 200 for t, _ in lines) > 20      # long ones among them
-    out = _run_host(platform, hosts[platform], unzip, name, [t for t, _ in lines], tmp_path, wine)
+    out = _run_host(platform, hosts(platform), unzip, name, [t for t, _ in lines], tmp_path, wine)
     assert len(out) == len(lines)
     missed = []
     for (text, values), got in zip(lines, out):
