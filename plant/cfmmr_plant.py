@@ -326,7 +326,8 @@ class CfmmrPlant:
         keepout = [(cx + s * -self._d * sphi, cy + s * self._d * cphi)
                    for cx, cy in centres for s in (1.0, -1.0)]
         self.ground = build_terrain(c, self.terrain, rock_rng, keepout,
-                                    self.model.rock_keepout + self._r_w)
+                                    self.model.rock_keepout + self._r_w,
+                                    self.surface.phi if isinstance(self.surface, BekkerSoil) else None)
         self._plane, self._rock_body = self.ground.plane, self.ground.rock_body
         self.rocks = list(self.ground.rocks)
         flags = pb.URDF_USE_INERTIA_FROM_FILE

@@ -6,6 +6,7 @@ exactly the terrain's values at the contact (pitfall 7).
 
 Rocks are ONE static concave triangle mesh of domes, not hundreds of bodies
 (pitfall 4: separate bodies cost 80-100 us per step, the mesh nothing measurable).
+Their dusty surface has the sand's friction as the wheels meet it (`rock_friction`).
 """
 from __future__ import annotations
 
@@ -119,6 +120,32 @@ def generate_heightfield(terrain: Terrain, rng: np.random.Generator,
     return h * fade, cell
 
 
+def rock_friction(terrain: Terrain, soil_friction_angle: float | None) -> float:
+    """Coulomb mu of the rocks: the sand's friction as the wheels meet it.
+
+    Under the soil law (plant/soil.py) that is tan phi of the sand's shear strength
+    c + p tan phi (a rock's contact is a point, so the cohesion c, which acts over an
+    area, adds nothing); under PyBullet's rigid contact, the terrain's mu. A rock
+    keeping the rigid sand's mu under the soil law would grip less than the loose sand
+    around it (0.45 against tan 31.1 deg = 0.60 on sand_rock), and a driven wheel on
+    a rock would spin where it climbs on the sand (docs/results.md, test 7).
+    """
+    return terrain.mu if soil_friction_angle is None else math.tan(soil_friction_angle)
+
+
+def rock_body(client: int, rocks: list[Rock], mu: float) -> int:
+    """The static mesh of `rocks` in `client`, hard (no rolling resistance) with
+    friction mu and no restitution."""
+    vertices, indices = rock_mesh(rocks)
+    shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=vertices, indices=indices,
+                                    flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=client)
+    if shape < 0:
+        raise RuntimeError("PyBullet refused the rock mesh")
+    body = pb.createMultiBody(0.0, shape, physicsClientId=client)
+    _set_surface(client, body, mu, 0.0)
+    return body
+
+
 def _set_surface(client: int, body: int, mu: float, rolling: float,
                  stiffness: float = 0.0, damping: float = 0.0) -> None:
     kwargs = {}
@@ -141,8 +168,10 @@ class Ground:
 
 
 def build_terrain(client: int, terrain: Terrain, rng: np.random.Generator,
-                  keepout: list[tuple[float, float]], keepout_radius: float) -> Ground:
-    """Create the ground (heightfield, rocks) of `terrain` in `client`."""
+                  keepout: list[tuple[float, float]], keepout_radius: float,
+                  soil_friction_angle: float | None = None) -> Ground:
+    """Create the ground (heightfield, rocks) of `terrain` in `client`; the rocks'
+    friction is `rock_friction` of the soil's friction angle (None: rigid contact)."""
     plane_shape = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client)
     plane = pb.createMultiBody(0.0, plane_shape, physicsClientId=client)
     ground = Ground(plane)
@@ -166,14 +195,8 @@ def build_terrain(client: int, terrain: Terrain, rng: np.random.Generator,
     if terrain.rocks <= 0:
         return ground
     rocks = generate_rocks(terrain, rng, keepout, keepout_radius)
-    vertices, indices = rock_mesh(rocks)
-    shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=vertices, indices=indices,
-                                    flags=pb.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=client)
-    if shape < 0:
-        raise RuntimeError("PyBullet refused the rock mesh")
-    body = pb.createMultiBody(0.0, shape, physicsClientId=client)
     # Rock is hard (rigid contact, no sinkage, so no rolling resistance); its dusty
     # surface keeps the sand's friction.
-    _set_surface(client, body, terrain.mu, 0.0)
+    body = rock_body(client, rocks, rock_friction(terrain, soil_friction_angle))
     ground.rock_body, ground.rocks = body, tuple(rocks)
     return ground
