@@ -262,10 +262,12 @@ TERRAINS: dict[str, Terrain] = {
     # paper's rocks are disturbances every trial got over (Table I test 7: 100 %
     # success), so each must be climbable. A wheel driven only by its own
     # traction mu climbs a step of h = r_w (1 - 1 / sqrt(1 + mu^2)) = 5.6 mm
-    # (mu = 0.45, r_w = 63.5 mm). With 10-20 mm (and 4-10 mm) pebbles a wheel
-    # stalled against one while it spun (slip ratio 1-1.6 for 1-2 s at only
-    # 0.26 N.m), the spin put tens of degrees into the odometry heading and the
-    # robot drove off (E = 4-39 m) in 2 of 10 trials (the Table I campaign, docs/results.md).
+    # (mu = 0.45, r_w = 63.5 mm; under the soil law the rocks grip with the sand's
+    # tan phi = 0.60, 9.1 mm: plant/terrain.py rock_friction). With 10-20 mm (and
+    # 4-10 mm) pebbles a wheel stalled against one while it spun (slip ratio 1-1.6
+    # for 1-2 s at only 0.26 N.m), the spin put tens of degrees into the odometry
+    # heading and the robot drove off (E = 4-39 m) in 2 of 10 trials (the Table I
+    # campaign, docs/results.md).
     "sand_rock": Terrain("sand_rock", mu=0.45, rolling_friction=0.0065, rocks=300,
                          rock_radius=(0.003, 0.006)),
     # Rough ground (plant option, not in the paper): packed dirt, mu ~ 0.8, c_rr ~ 0.03,
