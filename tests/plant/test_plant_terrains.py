@@ -57,7 +57,8 @@ def test_ground_friction_values_come_from_the_terrain_or_the_contact_law(contact
         if contact == "soil":
             # The soil law replaces the ground's contact at the wheels (normal force
             # included): no wheel touches the plane in PyBullet, yet the wheels carry
-            # the robot; the rocks stay rigid with mu.
+            # the robot; the rocks stay rigid, gripping as the soil's sand: tan(phi)
+            # (tests/plant/test_plant_rock_friction.py).
             for _ in range(20):
                 plant.step(0.01, {})
             for link in plant._wheel_links:
@@ -68,7 +69,7 @@ def test_ground_friction_values_come_from_the_terrain_or_the_contact_law(contact
             assert info[1] == pytest.approx(plant.terrain.mu)
             assert info[6] == pytest.approx(plant.terrain.rolling_friction)
         rock = pb.getDynamicsInfo(plant._rock_body, -1, physicsClientId=c)
-        assert rock[1] == pytest.approx(plant.terrain.mu)
+        assert rock[1] == pytest.approx(math.tan(plant.surface.phi) if contact == "soil" else plant.terrain.mu)
         wheel = pb.getDynamicsInfo(plant._body, plant._wheel_idx[0], physicsClientId=c)
         assert wheel[1] == 1.0 and wheel[6] == 0.0
 
