@@ -128,7 +128,7 @@ def rock_friction(terrain: Terrain, soil_friction_angle: float | None) -> float:
     area, adds nothing); under PyBullet's rigid contact, the terrain's mu. A rock
     keeping the rigid sand's mu under the soil law would grip less than the loose sand
     around it (0.45 against tan 31.1 deg = 0.60 on sand_rock), and a driven wheel on
-    a rock would spin where it climbs on the sand (docs/results.md, test 7).
+    a rock would spin where it climbs on the sand (docs/results.md, "What the rocks do").
     """
     return terrain.mu if soil_friction_angle is None else math.tan(soil_friction_angle)
 
