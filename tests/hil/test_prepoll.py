@@ -46,7 +46,7 @@ def test_a_jump_decoded_by_the_early_poll_still_invalidates_the_cycle(harness):
     assert not gw.valid[0] and gw.valid[1]
 
 
-def test_the_loop_polls_early_on_a_real_clock_and_not_in_lockstep(make_cfg, harness):
+def test_the_loop_polls_early_on_a_real_clock_and_not_in_lockstep(make_cfg, harness, monkeypatch):
     lock = harness("odrive", {"spin_us = 200\n": "spin_us = 200\nprepoll_us = 2000\n"})
     runner = CycleRunner(lock.gateway, lambda: (lock.gateway.tau_cmd.__setitem__(slice(None), TAU), False)[1],
                          lambda: lock.rig.advance(lock.h))
@@ -55,12 +55,28 @@ def test_the_loop_polls_early_on_a_real_clock_and_not_in_lockstep(make_cfg, harn
         runner.cycle()
     assert runner.metrics.prepoll.count == 0 and runner.metrics.cycles == 10
 
-    # real time, the monitors widened for a loaded machine (tests/hil/conftest.py)
+    # real time, the monitors widened for a loaded machine (tests/hil/conftest.py); each
+    # cycle's time to its deadline as it begins, and whether it polled early
     from tests.hil.conftest import run_wall_clock, wall_clock_replacements
+    prepoll = 3e-3
+    seen: list[tuple[float, bool]] = []
+    cycle = CycleRunner.cycle
+
+    def observed(self):
+        before = self.metrics.prepoll.count
+        margin = self.pacer.deadline() - self.gw.clock.now()
+        cycle(self)
+        seen.append((margin, self.metrics.prepoll.count > before))
+
+    monkeypatch.setattr(CycleRunner, "cycle", observed)
     cfg = make_cfg("odrive", {"spin_us = 200\n": "spin_us = 200\nprepoll_us = 3000\n", **wall_clock_replacements()})
     gw, runner = run_wall_clock(cfg, TAU, 30)
-    m = runner.metrics
     assert gw.mode == Mode.ACTIVE and not gw.faults
-    # every cycle that started with more than 3 ms to its deadline polled early: the
-    # first (it starts at its deadline) and a cycle after an overrun do not
-    assert 30 - 1 - 2 * m.overruns <= m.prepoll.count <= 29
+    assert len(seen) == 30 and runner.metrics.prepoll.count == sum(polled for _, polled in seen)
+    # a cycle that begins more than prepoll_us before its deadline polls early, one that
+    # begins later (the first, which starts at its deadline, or one after a long cycle
+    # on a loaded machine) goes straight to the deadline; within 0.5 ms of the
+    # threshold the clock moved between the two reads, so either is right
+    clear = [(margin > prepoll, polled) for margin, polled in seen if abs(margin - prepoll) > 0.5e-3]
+    assert all(early == polled for early, polled in clear), seen
+    assert sum(early for early, _ in clear) >= 5, seen      # the test saw cycles poll early
