@@ -76,7 +76,8 @@ NO_MALLOC_TRIM = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 
 #: warning above 3 s), the 100 ms memory monitor pauses, spills or ends a worker near
 #: its memory limit (a trial holds tens of MB), the 500 ms system monitor samples
 #: psutil for the dashboard. At dask's defaults a worker thread running pure Python
-#: loses 7.8 % of its time to them, at these 3 % (bench/RESULTS.md).
+#: loses 2.3 % of its time to them, at these 0.5 % (a process: 0.01 %;
+#: bench/campaign/bench_campaign.py gil, bench/RESULTS.md).
 WORKER_TIMERS = {"distributed.admin.tick.interval": "1s", "distributed.worker.memory.monitor-interval": "1s",
                  "distributed.admin.system-monitor.interval": "2s"}
 #: the dask config of a "local:N" cluster: one rerun of a lost worker's trial, no
