@@ -135,7 +135,6 @@ def sweep(args) -> dict:
                 from cfmmr.orchestrator import campaign_dask
 
                 config = campaign_dask.BASE_CONFIG if args.dask_defaults else campaign_dask.LOCAL_CONFIG
-
                 stack.enter_context(dask.config.set(config))
                 cluster = stack.enter_context(LocalCluster(
                     n_workers=args.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
@@ -168,7 +167,8 @@ def sweep(args) -> dict:
         big_s = _big_table(root / "c", 10_000)
         per_trial_slot = wall * args.workers / len(results)
         out = {
-            "on": args.on, "dask_defaults": args.dask_defaults, "trials": len(results), "failed": len(results) - len(ok), "workers": args.workers,
+            "on": args.on, "dask_defaults": args.dask_defaults, "trials": len(results),
+            "failed": len(results) - len(ok), "workers": args.workers,
             "stop_time": args.stop_time, "wall_s": wall,
             "mean_step_s": statistics.fmean(step), "mean_trial_wall_s": statistics.fmean(trial_wall),
             "worker_slot_per_trial_s": per_trial_slot,
@@ -222,7 +222,8 @@ def lost_time(seconds: float) -> dict:
 
 def gil(args) -> dict:
     """lost_time in a spawned process and in a local:1 Dask worker with dask's
-    timers and with the campaign's, alternated --repeat times."""
+    settings (BASE_CONFIG) and with the campaign's (LOCAL_CONFIG), the three
+    alternated --repeat times."""
     import multiprocessing
 
     from cfmmr.orchestrator import campaign_dask
