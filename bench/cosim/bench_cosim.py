@@ -113,6 +113,10 @@ def _time_stepping_cpu() -> None:
     Master.run = timed
 
 
+def _listed(ratios: list[float]) -> str:
+    return ", ".join(f"{x:.3f}" for x in ratios)
+
+
 def _time_recording() -> None:
     """Count the time of every Recorder.record / Recorder.staged call (two perf_counter
     calls, ~0.1 us each)."""
@@ -241,24 +245,21 @@ def main() -> int:
         print(f"full co-simulation / plant alone, best over best: GS {r['full_gs_over_plant_alone']:.3f}, "
               f"Jacobi {r['full_jacobi_over_plant_alone']:.3f} (target <= 1.05)")
         for alg, short in (("gauss-seidel", "gs"), ("jacobi", "jacobi")):
-            pr = res_l[f"ours-{alg}"]["pair_ratios"]
-            r[f"full_{short}_over_plant_alone_pair_median"] = float(np.median(pr))
+            ours, alone = res_l[f"ours-{alg}"], res_l[f"plant-alone-{alg}"]
+            r[f"full_{short}_over_plant_alone_pair_median"] = float(np.median(ours["pair_ratios"]))
+            r[f"full_{short}_over_plant_alone_cpu_best"] = ours["cpu_time"] / alone["cpu_time"]
+            r[f"full_{short}_over_plant_alone_cpu_pair_median"] = float(np.median(ours["cpu_pair_ratios"]))
+        gs_l, jc_l = res_l["ours-gauss-seidel"], res_l["ours-jacobi"]
         print("full co-simulation / plant alone, median of the alternated pairs: "
-              f"GS {r['full_gs_over_plant_alone_pair_median']:.3f} "
-              f"({', '.join(f'{x:.3f}' for x in res_l['ours-gauss-seidel']['pair_ratios'])}), "
-              f"Jacobi {r['full_jacobi_over_plant_alone_pair_median']:.3f} "
-              f"({', '.join(f'{x:.3f}' for x in res_l['ours-jacobi']['pair_ratios'])}) (target <= 1.05)")
-        for alg, short in (("gauss-seidel", "gs"), ("jacobi", "jacobi")):
-            cp = res_l[f"ours-{alg}"]["cpu_pair_ratios"]
-            r[f"full_{short}_over_plant_alone_cpu_best"] = (res_l[f"ours-{alg}"]["cpu_time"]
-                                                           / res_l[f"plant-alone-{alg}"]["cpu_time"])
-            r[f"full_{short}_over_plant_alone_cpu_pair_median"] = float(np.median(cp))
+              f"GS {r['full_gs_over_plant_alone_pair_median']:.3f} ({_listed(gs_l['pair_ratios'])}), "
+              f"Jacobi {r['full_jacobi_over_plant_alone_pair_median']:.3f} ({_listed(jc_l['pair_ratios'])}) "
+              "(target <= 1.05)")
         print("full co-simulation / plant alone in CPU time: best over best "
               f"GS {r['full_gs_over_plant_alone_cpu_best']:.3f}, Jacobi {r['full_jacobi_over_plant_alone_cpu_best']:.3f}; "
               f"median of the pairs GS {r['full_gs_over_plant_alone_cpu_pair_median']:.3f} "
-              f"({', '.join(f'{x:.3f}' for x in res_l['ours-gauss-seidel']['cpu_pair_ratios'])}), "
+              f"({_listed(gs_l['cpu_pair_ratios'])}), "
               f"Jacobi {r['full_jacobi_over_plant_alone_cpu_pair_median']:.3f} "
-              f"({', '.join(f'{x:.3f}' for x in res_l['ours-jacobi']['cpu_pair_ratios'])}) (target <= 1.05)")
+              f"({_listed(jc_l['cpu_pair_ratios'])}) (target <= 1.05)")
         print(f"run.json step_time / the plant's instance_time: GS {r['run_json_step_over_plant_gs']:.3f}, "
               f"Jacobi {r['run_json_step_over_plant_jacobi']:.3f} (target <= 1.05)")
         print(f"ours / libcosim: Jacobi {r['ours_jacobi_over_libcosim']:.2f} (same trajectory: "
