@@ -502,7 +502,8 @@ def hosts3(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return out
 
 
-def test_c_host_without_python_and_win64_dll_under_wine(unzipped, hosts3, tmp_path: Path) -> None:
+def test_c_host_without_python_and_win64_dll_under_wine(unzipped, hosts3, request: pytest.FixtureRequest,
+                                                         tmp_path: Path) -> None:
     """K's FMI 3.0 binary in a C host (no Python): equal bit for bit to FMU3Slave
     with the same held inputs; the x86_64-windows DLL in the win64 build of the same
     host under wine: equal to 1e-9 (msvcrt's libm is not glibc's)."""
@@ -524,16 +525,14 @@ def test_c_host_without_python_and_win64_dll_under_wine(unzipped, hosts3, tmp_pa
     dll = Path(unzip) / "binaries" / "x86_64-windows" / f"{name}.dll"
     if "win64" not in hosts3:
         missing("x86_64-w64-mingw32-gcc not installed: no win64 host to run the x86_64-windows binary")
-    wine = need("wine", "runs the x86_64-windows binary")
     if not dll.is_file():
         missing(f"the FMU has no {dll.name}: mingw-w64 was not installed when it was built")
-    env = {**os.environ, "WINEPREFIX": str(tmp_path / "wineprefix"), "WINEDEBUG": "-all",
-           "WINEDLLOVERRIDES": "mscoree,mshtml="}
-    win = _host_session([wine, str(hosts3["win64"]), str(dll), token, str(n), repr(H), *args],
+    # The module's prefix is booted (wineboot --init) before any program runs in it.
+    # A program that is the first to run in a fresh prefix makes wine create the
+    # prefix on the fly, and once in CI that first program did not start (wine's
+    # exit 53: its loader could not open the program; no output).
+    path, env = request.getfixturevalue("wine")
+    win = _host_session([path, str(hosts3["win64"]), str(dll), token, str(n), repr(H), *args],
                         tmp_path / "win64.txt", env)
-    server = shutil.which("wineserver")
-    if server:
-        subprocess.run([server, "-k"], env=env, timeout=60, stdin=subprocess.DEVNULL,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     assert len(win) == n
     np.testing.assert_allclose(np.array(win), np.array(ref), rtol=1e-9, atol=1e-12)
