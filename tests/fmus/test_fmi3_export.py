@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import ctypes
 import math
-import os
 import re
 import shutil
 import struct
@@ -26,7 +25,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64, fmi3LogMessageCallback
 from fmpy.validation import validate_fmu
 from fmu_harness import EXPECTED_UNITS, H, STATUS_ERROR, Instance, call_status
-from external import missing, need
+from external import missing
 from test_dynamic_controller import DynamicControllerCase
 from test_kinematic_controller import KinematicControllerCase
 from test_sensor_fusion import SensorFusionCase
