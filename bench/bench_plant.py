@@ -21,7 +21,8 @@ Run from the repository root:
     .venv/bin/python bench/bench_plant.py --axles 2,3,4,5,6 [--seconds 10] [--terrains carpet,sand]
 
 --loops times the default plant's CPU per physics step with its physics steps in C
-(plant/_contact.c steps, the default) against the Python loop they replace, per
+through PyBullet's C API (plant/_contact.c steps_capi, the default on Linux), in C
+through pybullet's Python functions (steps) and in the Python loop they replace, per
 terrain, interleaved, best of --repeat.
 
 --queries times, on a sand plant, the state queries a physics step could use (the
@@ -121,18 +122,26 @@ def run(terrain: str, seconds: float, n_segments: int, physics_rate: float,
 
 def loops(terrains: list[str], seconds: float, repeat: int, n_segments: int, physics_rate: float) -> None:
     """CPU time per physics step of the default plant with its physics steps in C
-    (plant/_contact.c steps) and in the Python loop (CfmmrPlant._steps_python),
-    interleaved, best of `repeat`, and their ratio."""
-    print(f"{'terrain':10} {'C loop':>8} {'Python':>8}  C / Python   [us CPU per physics step]")
+    through PyBullet's C API (plant/_contact.c steps_capi, the default on Linux), in C
+    through pybullet's Python functions (steps) and in the Python loop they replace
+    (CfmmrPlant._steps_python), interleaved, best of `repeat`, and the ratios."""
+    print(f"{'terrain':10} {'C API':>8} {'C loop':>8} {'Python':>8}  C API / C loop  C loop / Python"
+          "   [us CPU per physics step]")
+    arms = {"capi": (True, True), "c": (True, False), "python": (False, False)}
     for terrain in terrains:
-        best = {True: math.inf, False: math.inf}
+        best = dict.fromkeys(arms, math.inf)
         for _ in range(repeat):
-            for native in (True, False):
-                cpu, _, _ = run(terrain, seconds, n_segments, physics_rate, PlantModel(),
-                                native_loop=native, clock=time.process_time)
-                best[native] = min(best[native], cpu)
+            for arm, (native, capi) in arms.items():
+                CfmmrPlant.capi_loop = capi
+                try:
+                    cpu, _, _ = run(terrain, seconds, n_segments, physics_rate, PlantModel(),
+                                    native_loop=native, clock=time.process_time)
+                finally:
+                    CfmmrPlant.capi_loop = True
+                best[arm] = min(best[arm], cpu)
         per = {k: v / (seconds * physics_rate) * 1e6 for k, v in best.items()}
-        print(f"{terrain:10} {per[True]:8.1f} {per[False]:8.1f}  {per[True] / per[False]:.3f}")
+        print(f"{terrain:10} {per['capi']:8.1f} {per['c']:8.1f} {per['python']:8.1f}  "
+              f"{per['capi'] / per['c']:14.3f}  {per['c'] / per['python']:15.3f}")
 
 
 def queries(repeat: int) -> None:

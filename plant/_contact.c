@@ -32,7 +32,11 @@
  *             getLinkStates, applyExternalForce, applyExternalTorque)
  *   mode, world: pybullet.TORQUE_CONTROL, pybullet.WORLD_FRAME
  *   contact: None, or (wheel_links, axle_links, params, hist, last) of the law
- *   external: {link: (tx, ty, tz)} held torques in the world frame */
+ *   external: {link: (tx, ty, tz)} held torques in the world frame
+ *
+ * steps_capi(...): the same steps through PyBullet's C client API instead of its Python
+ *   functions (Linux; bound by capi_bind, verified per body by capi_states, both
+ *   from plant/pybullet_capi.py): the same commands with the same values. */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
@@ -237,6 +241,53 @@ static void wheel_law(const double *P, const wheel_state *st, double *hist, doub
     a[6] += -T * az;
 }
 
+/* The law for the n wheels in w (2 per axle): the history and the last values updated
+ * in place, per axle (front first) force[3], centre[3], torque[3] into values, the
+ * wheels' resisting torques into torques. */
+static void law_forces(const double *P, const wheel_state *w, int n, double *hist, double *last,
+                       double values[9 * MAX_AXLES], double torques[MAX_WHEELS])
+{
+    double acc[MAX_AXLES][9] = {{0.0}};
+    for (int k = 0; k < n; k++)
+        wheel_law(P, &w[k], hist, last, acc[k >> 1], k, &torques[k]);
+    /* One force and one torque per axle: the wheel-centre forces moved to the axle
+     * centre C; their lever arms +-(p_L - p_R) / 2 give the torque. */
+    for (int axle = 0; axle < n / 2; axle++) {
+        const double *pl = w[2 * axle].p, *pr = w[2 * axle + 1].p;
+        const double *a = acc[axle];
+        const double lx = 0.5 * (pl[0] - pr[0]), ly = 0.5 * (pl[1] - pr[1]), lz = 0.5 * (pl[2] - pr[2]);
+        const double dfx = a[2], dfy = a[3], dfz = a[8];
+        double *v = values + 9 * axle;
+        v[0] = a[0];
+        v[1] = a[1];
+        v[2] = a[7];
+        v[3] = 0.5 * (pl[0] + pr[0]);
+        v[4] = 0.5 * (pl[1] + pr[1]);
+        v[5] = 0.5 * (pl[2] + pr[2]);
+        v[6] = a[4] + ly * dfz - lz * dfy;
+        v[7] = a[5] + lz * dfx - lx * dfz;
+        v[8] = a[6] + lx * dfy - ly * dfx;
+    }
+}
+
+/* The law's params, hist and last buffers for n wheels; -1 with an exception set. */
+static int law_buffers(PyObject *params_obj, PyObject *hist_obj, PyObject *last_obj, int n,
+                       Py_buffer *pv, Py_buffer *hv, Py_buffer *lv)
+{
+    if (get_buffer(params_obj, pv, P_COUNT, 0, "params") < 0)
+        return -1;
+    if (get_buffer(hist_obj, hv, 6 * n, 1, "hist") < 0) {
+        PyBuffer_Release(pv);
+        return -1;
+    }
+    if (get_buffer(last_obj, lv, 7 * n, 1, "last") < 0) {
+        PyBuffer_Release(pv);
+        PyBuffer_Release(hv);
+        return -1;
+    }
+    return 0;
+}
+
 static PyObject *contact_apply(PyObject *self, PyObject *args)
 {
     (void)self;
@@ -248,46 +299,19 @@ static PyObject *contact_apply(PyObject *self, PyObject *args)
     if (n < 0)
         return NULL;
     Py_buffer pv, hv, lv;
-    if (get_buffer(params_obj, &pv, P_COUNT, 0, "params") < 0)
+    if (law_buffers(params_obj, hist_obj, last_obj, n, &pv, &hv, &lv) < 0)
         return NULL;
-    if (get_buffer(hist_obj, &hv, 6 * n, 1, "hist") < 0) {
-        PyBuffer_Release(&pv);
-        return NULL;
-    }
-    if (get_buffer(last_obj, &lv, 7 * n, 1, "last") < 0) {
-        PyBuffer_Release(&pv);
-        PyBuffer_Release(&hv);
-        return NULL;
-    }
-    const double *P = pv.buf;
-    double *hist = hv.buf, *last = lv.buf;
-    double acc[MAX_AXLES][9] = {{0.0}};
-    double torques[MAX_WHEELS];
-    for (int k = 0; k < n; k++)
-        wheel_law(P, &w[k], hist, last, acc[k >> 1], k, &torques[k]);
+    double values[9 * MAX_AXLES], torques[MAX_WHEELS];
+    law_forces(pv.buf, w, n, hv.buf, lv.buf, values, torques);
     PyBuffer_Release(&pv);
     PyBuffer_Release(&hv);
     PyBuffer_Release(&lv);
-
-    /* One force and one torque per axle: the wheel-centre forces moved to the axle
-     * centre C; their lever arms +-(p_L - p_R) / 2 give the torque. */
     PyObject *ret = PyTuple_New(9 * (n / 2) + n);
     if (ret == NULL)
         return NULL;
     Py_ssize_t slot = 0;
-    for (int axle = 0; axle < n / 2; axle++) {
-        const double *pl = w[2 * axle].p, *pr = w[2 * axle + 1].p;
-        const double *a = acc[axle];
-        const double lx = 0.5 * (pl[0] - pr[0]), ly = 0.5 * (pl[1] - pr[1]), lz = 0.5 * (pl[2] - pr[2]);
-        const double dfx = a[2], dfy = a[3], dfz = a[8];
-        const double values[9] = {
-            a[0], a[1], a[7],
-            0.5 * (pl[0] + pr[0]), 0.5 * (pl[1] + pr[1]), 0.5 * (pl[2] + pr[2]),
-            a[4] + ly * dfz - lz * dfy, a[5] + lz * dfx - lx * dfz, a[6] + lx * dfy - ly * dfx,
-        };
-        for (int i = 0; i < 9; i++)
-            PyTuple_SET_ITEM(ret, slot++, PyFloat_FromDouble(values[i]));
-    }
+    for (int i = 0; i < 9 * (n / 2); i++)
+        PyTuple_SET_ITEM(ret, slot++, PyFloat_FromDouble(values[i]));
     for (int k = 0; k < n; k++)
         PyTuple_SET_ITEM(ret, slot++, PyFloat_FromDouble(torques[k]));
     return ret;
@@ -603,6 +627,451 @@ done:
     return result;
 }
 
+/* ------------------------------------------------------------------------------
+ * The physics steps through PyBullet's C client API (Bullet's PhysicsClientC_API.h):
+ * the same commands pybullet's Python functions submit, with the same values, minus
+ * the Python objects built and parsed at every call (bench/bench_plant.py --loops).
+ * The functions are resolved from pybullet's own extension module (dlopen with
+ * RTLD_NOLOAD: the copy Python has loaded); the client handle of a Python physics
+ * client id comes from pybullet's getPhysicsClient, whose address plant/pybullet_capi.py
+ * finds. One command per force and per torque, as pybullet submits them:
+ * b3ApplyExternalForce stores the i-th vector at index i, not 3 i, so a command
+ * holding two of them would overlap their components. */
+#ifndef _WIN32
+#include <dlfcn.h>
+#include <stdint.h>
+
+typedef void *b3handle;
+/* struct b3JointSensorState and struct b3LinkState of Bullet's SharedMemoryPublic.h. */
+typedef struct { double position, velocity, reaction[6], motor_torque; } b3_joint_state;
+typedef struct {
+    double world_position[3], world_orientation[4], local_inertial_position[3], local_inertial_orientation[4],
+        link_frame_position[3], link_frame_orientation[4], linear_velocity[3], angular_velocity[3],
+        aabb_min[3], aabb_max[3];
+} b3_link_state;
+
+static struct {
+    b3handle (*client)(int);
+    b3handle (*request_state)(b3handle, int);
+    int (*request_link_velocity)(b3handle, int);
+    int (*request_forward_kinematics)(b3handle, int);
+    b3handle (*submit)(b3handle, b3handle);
+    int (*status_type)(b3handle);
+    int (*joint_state)(b3handle, b3handle, int, b3_joint_state *);
+    int (*link_state)(b3handle, b3handle, int, b3_link_state *);
+    b3handle (*control)(b3handle, int, int);
+    int (*control_force)(b3handle, int, double);
+    b3handle (*force_command)(b3handle);
+    void (*force)(b3handle, int, int, const double *, const double *, int);
+    void (*torque)(b3handle, int, int, const double *, int);
+    b3handle (*step)(b3handle);
+    int bound;
+} b3;
+
+/* capi_bind(path, get_physics_client_address): resolve the b3 functions from the loaded
+ * pybullet extension at path; get_physics_client_address is pybullet's
+ * getPhysicsClient(int) in this process. */
+static PyObject *capi_bind(PyObject *self, PyObject *args)
+{
+    (void)self;
+    const char *path;
+    unsigned long long address;
+    if (!PyArg_ParseTuple(args, "sK:capi_bind", &path, &address))
+        return NULL;
+    void *lib = dlopen(path, RTLD_NOW | RTLD_NOLOAD);
+    if (lib == NULL) {
+        PyErr_Format(PyExc_OSError, "capi_bind: %s is not loaded: %s", path, dlerror());
+        return NULL;
+    }
+    static const char *const names[] = {
+        "b3RequestActualStateCommandInit", "b3RequestActualStateCommandComputeLinkVelocity",
+        "b3RequestActualStateCommandComputeForwardKinematics", "b3SubmitClientCommandAndWaitStatus",
+        "b3GetStatusType", "b3GetJointState", "b3GetLinkState", "b3JointControlCommandInit2",
+        "b3JointControlSetDesiredForceTorque", "b3ApplyExternalForceCommandInit", "b3ApplyExternalForce",
+        "b3ApplyExternalTorque", "b3InitStepSimulationCommand",
+    };
+    void *found[sizeof names / sizeof names[0]];
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
+        found[i] = dlsym(lib, names[i]);
+        if (found[i] == NULL) {
+            PyErr_Format(PyExc_OSError, "capi_bind: %s does not export %s", path, names[i]);
+            dlclose(lib);
+            return NULL;
+        }
+    }
+    /* The handle stays open: the module is Python's and is never unloaded. */
+    dlclose(lib);
+    memcpy(&b3.request_state, &found[0], sizeof(void *));
+    memcpy(&b3.request_link_velocity, &found[1], sizeof(void *));
+    memcpy(&b3.request_forward_kinematics, &found[2], sizeof(void *));
+    memcpy(&b3.submit, &found[3], sizeof(void *));
+    memcpy(&b3.status_type, &found[4], sizeof(void *));
+    memcpy(&b3.joint_state, &found[5], sizeof(void *));
+    memcpy(&b3.link_state, &found[6], sizeof(void *));
+    memcpy(&b3.control, &found[7], sizeof(void *));
+    memcpy(&b3.control_force, &found[8], sizeof(void *));
+    memcpy(&b3.force_command, &found[9], sizeof(void *));
+    memcpy(&b3.force, &found[10], sizeof(void *));
+    memcpy(&b3.torque, &found[11], sizeof(void *));
+    memcpy(&b3.step, &found[12], sizeof(void *));
+    const uintptr_t fn = (uintptr_t)address;
+    memcpy(&b3.client, &fn, sizeof(void *));
+    b3.bound = 1;
+    Py_RETURN_NONE;
+}
+
+/* The C client of physics client id `client`, or NULL with an exception set. */
+static b3handle capi_client(int client)
+{
+    if (!b3.bound) {
+        PyErr_SetString(PyExc_RuntimeError, "the PyBullet C API is not bound (capi_bind)");
+        return NULL;
+    }
+    b3handle sm = b3.client(client);
+    if (sm == NULL)
+        PyErr_Format(PyExc_RuntimeError, "physics client %d: not connected to physics server", client);
+    return sm;
+}
+
+/* n ints of a sequence into out (at most max); their number or -1. */
+static Py_ssize_t read_ints(PyObject *seq, int *out, Py_ssize_t max, const char *what)
+{
+    PyObject *fast = PySequence_Fast(seq, what);
+    if (fast == NULL)
+        return -1;
+    const Py_ssize_t n = PySequence_Fast_GET_SIZE(fast);
+    if (n > max) {
+        PyErr_Format(PyExc_ValueError, "%s: at most %zd", what, max);
+        Py_DECREF(fast);
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        const long v = PyLong_AsLong(PySequence_Fast_GET_ITEM(fast, i));
+        if (v == -1 && PyErr_Occurred()) {
+            Py_DECREF(fast);
+            return -1;
+        }
+        out[i] = (int)v;
+    }
+    Py_DECREF(fast);
+    return n;
+}
+
+/* n doubles of a sequence into out (at most max); their number or -1. */
+static Py_ssize_t read_doubles(PyObject *seq, double *out, Py_ssize_t max, const char *what)
+{
+    PyObject *fast = PySequence_Fast(seq, what);
+    if (fast == NULL)
+        return -1;
+    const Py_ssize_t n = PySequence_Fast_GET_SIZE(fast);
+    if (n > max) {
+        PyErr_Format(PyExc_ValueError, "%s: at most %zd", what, max);
+        Py_DECREF(fast);
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (item_double(fast, i, &out[i]) < 0) {
+            Py_DECREF(fast);
+            return -1;
+        }
+    }
+    Py_DECREF(fast);
+    return n;
+}
+
+#define CAPI_MAX_JOINTS 64
+
+/* One actual-state request of body (with link velocities and forward kinematics if
+ * links); the status or NULL with an exception set. */
+static b3handle capi_state(b3handle sm, int body, int links, int ok_status)
+{
+    b3handle cmd = b3.request_state(sm, body);
+    if (links) {
+        b3.request_link_velocity(cmd, 1);
+        b3.request_forward_kinematics(cmd, 1);
+    }
+    b3handle status = b3.submit(sm, cmd);
+    const int type = b3.status_type(status);
+    if (ok_status >= 0 && type != ok_status) {
+        PyErr_Format(PyExc_RuntimeError, "the actual-state request of body %d failed (status %d)", body, type);
+        return NULL;
+    }
+    return status;
+}
+
+/* capi_states(client, body, joints, links) -> (status type, joint states, link
+ * states): one request without link velocities or forward kinematics (it changes
+ * nothing in the world), read as getJointStates and getLinkStates(..., 0, 0) give
+ * them: plant/pybullet_capi.py compares both to tell that the C path reads the
+ * world the Python one does. */
+static PyObject *capi_states(PyObject *self, PyObject *args)
+{
+    (void)self;
+    int client, body;
+    PyObject *joints_obj, *links_obj;
+    if (!PyArg_ParseTuple(args, "iiOO:capi_states", &client, &body, &joints_obj, &links_obj))
+        return NULL;
+    int joints[CAPI_MAX_JOINTS], links[CAPI_MAX_JOINTS];
+    const Py_ssize_t nj = read_ints(joints_obj, joints, CAPI_MAX_JOINTS, "joints");
+    const Py_ssize_t nl = nj < 0 ? -1 : read_ints(links_obj, links, CAPI_MAX_JOINTS, "links");
+    if (nl < 0)
+        return NULL;
+    b3handle sm = capi_client(client);
+    if (sm == NULL)
+        return NULL;
+    b3handle status = capi_state(sm, body, 0, -1);
+    PyObject *js = PyList_New(0), *ls = PyList_New(0);
+    if (js == NULL || ls == NULL)
+        goto fail;
+    for (Py_ssize_t i = 0; i < nj; i++) {
+        b3_joint_state s;
+        if (!b3.joint_state(sm, status, joints[i], &s)) {
+            PyErr_Format(PyExc_RuntimeError, "joint %d: no state", joints[i]);
+            goto fail;
+        }
+        PyObject *t = Py_BuildValue("(dd(dddddd)d)", s.position, s.velocity, s.reaction[0], s.reaction[1],
+                                    s.reaction[2], s.reaction[3], s.reaction[4], s.reaction[5], s.motor_torque);
+        if (t == NULL || PyList_Append(js, t) < 0) {
+            Py_XDECREF(t);
+            goto fail;
+        }
+        Py_DECREF(t);
+    }
+    for (Py_ssize_t i = 0; i < nl; i++) {
+        b3_link_state s;
+        if (!b3.link_state(sm, status, links[i], &s)) {
+            PyErr_Format(PyExc_RuntimeError, "link %d: no state", links[i]);
+            goto fail;
+        }
+        PyObject *t = Py_BuildValue("((ddd)(dddd)(ddd)(dddd)(ddd)(dddd))",
+                                    s.world_position[0], s.world_position[1], s.world_position[2],
+                                    s.world_orientation[0], s.world_orientation[1], s.world_orientation[2],
+                                    s.world_orientation[3], s.local_inertial_position[0],
+                                    s.local_inertial_position[1], s.local_inertial_position[2],
+                                    s.local_inertial_orientation[0], s.local_inertial_orientation[1],
+                                    s.local_inertial_orientation[2], s.local_inertial_orientation[3],
+                                    s.link_frame_position[0], s.link_frame_position[1], s.link_frame_position[2],
+                                    s.link_frame_orientation[0], s.link_frame_orientation[1],
+                                    s.link_frame_orientation[2], s.link_frame_orientation[3]);
+        if (t == NULL || PyList_Append(ls, t) < 0) {
+            Py_XDECREF(t);
+            goto fail;
+        }
+        Py_DECREF(t);
+    }
+    return Py_BuildValue("(iNN)", b3.status_type(status), js, ls);
+fail:
+    Py_XDECREF(js);
+    Py_XDECREF(ls);
+    return NULL;
+}
+
+/* steps_capi(n, client, body, sensed, controlled_dofs, mode, world, tau, k, c, line,
+ *            contact, external, ok_status): `steps` through the C API. sensed are
+ * joint indices, controlled_dofs the u indices (pybullet.getJointInfo [4]) of the
+ * controlled joints in their order; ok_status the status type of a completed
+ * actual-state request (plant/pybullet_capi.py). Per physics step: one actual-state
+ * request (the sensed joints' states and, with the contact law, the wheels' link
+ * states with velocities and forward kinematics: what getJointStates and
+ * getLinkStates(..., 1, 1) read, in one), the law and per axle one force and one
+ * torque command (or the held external torques), one TORQUE_CONTROL command and one
+ * step. */
+static PyObject *steps_capi(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_ssize_t n;
+    int client, body, mode, world, ok_status;
+    PyObject *sensed_obj, *dofs_obj, *tau_obj, *k_obj, *c_obj, *line, *contact, *external;
+    if (!PyArg_ParseTuple(args, "niiOOiiOOOOOO!i:steps_capi", &n, &client, &body, &sensed_obj, &dofs_obj, &mode,
+                          &world, &tau_obj, &k_obj, &c_obj, &line, &contact, &PyDict_Type, &external, &ok_status))
+        return NULL;
+    if (contact != Py_None && (!PyTuple_Check(contact) || PyTuple_GET_SIZE(contact) != 5)) {
+        PyErr_SetString(PyExc_ValueError, "steps_capi: contact must be None or a 5-tuple");
+        return NULL;
+    }
+    int sensed[CAPI_MAX_JOINTS], dofs[CAPI_MAX_JOINTS];
+    double tau[CAPI_MAX_JOINTS], stiff[CAPI_MAX_JOINTS], damp[CAPI_MAX_JOINTS];
+    const Py_ssize_t ns = read_ints(sensed_obj, sensed, CAPI_MAX_JOINTS, "sensed");
+    const Py_ssize_t nd = ns < 0 ? -1 : read_ints(dofs_obj, dofs, CAPI_MAX_JOINTS, "controlled_dofs");
+    const Py_ssize_t nt = nd < 0 ? -1 : read_doubles(tau_obj, tau, CAPI_MAX_JOINTS, "tau");
+    const Py_ssize_t m = nt < 0 ? -1 : read_doubles(k_obj, stiff, CAPI_MAX_JOINTS, "k");
+    const Py_ssize_t mc = m < 0 ? -1 : read_doubles(c_obj, damp, CAPI_MAX_JOINTS, "c");
+    if (mc < 0)
+        return NULL;
+    const int motor = line != Py_None;
+    double stall = 0.0, slope = 0.0, limit = 0.0;
+    if (motor) {
+        double l[3];
+        if (read_doubles(line, l, 3, "line") != 3) {
+            if (!PyErr_Occurred())
+                PyErr_SetString(PyExc_ValueError, "line must be (stall, slope, limit)");
+            return NULL;
+        }
+        stall = l[0], slope = l[1], limit = l[2];
+    }
+    if (mc != m || nd != nt + m || ns < m || (motor && ns < nt + m)) {
+        PyErr_SetString(PyExc_ValueError, "steps_capi: sensed, controlled_dofs, tau, k and c disagree");
+        return NULL;
+    }
+    /* The contact law's wheels and axles, its buffers and the held external torques. */
+    int wheels[MAX_WHEELS], axles[MAX_AXLES], n_wheels = 0, n_axles = 0;
+    Py_buffer pv, hv, lv;
+    int buffers = 0;
+    double axle_extra[MAX_AXLES][3];
+    int has_extra[MAX_AXLES] = {0};
+    int held_links[CAPI_MAX_JOINTS];
+    double held[CAPI_MAX_JOINTS][3];
+    Py_ssize_t n_held = 0;
+    memset(axle_extra, 0, sizeof axle_extra);
+    if (contact != Py_None) {
+        const Py_ssize_t nw = read_ints(PyTuple_GET_ITEM(contact, 0), wheels, MAX_WHEELS, "wheel_links");
+        const Py_ssize_t na = nw < 0 ? -1 : read_ints(PyTuple_GET_ITEM(contact, 1), axles, MAX_AXLES, "axle_links");
+        if (na < 0)
+            return NULL;
+        if (nw < 2 || nw != 2 * na) {
+            PyErr_SetString(PyExc_ValueError, "steps_capi: the contact law's axles and wheel_links disagree");
+            return NULL;
+        }
+        n_wheels = (int)nw;
+        n_axles = (int)na;
+        if (nt > n_wheels) {
+            PyErr_SetString(PyExc_ValueError, "steps_capi: more wheel commands than the contact law's wheels");
+            return NULL;
+        }
+        if (law_buffers(PyTuple_GET_ITEM(contact, 2), PyTuple_GET_ITEM(contact, 3), PyTuple_GET_ITEM(contact, 4),
+                        n_wheels, &pv, &hv, &lv) < 0)
+            return NULL;
+        buffers = 1;
+    }
+    {
+        Py_ssize_t pos = 0;
+        PyObject *key, *value;
+        while (PyDict_Next(external, &pos, &key, &value)) {
+            const long link = PyLong_AsLong(key);
+            double e[3];
+            if ((link == -1 && PyErr_Occurred()) || read_doubles(value, e, 3, "an external torque") != 3) {
+                if (!PyErr_Occurred())
+                    PyErr_SetString(PyExc_ValueError, "an external torque needs 3 components");
+                goto fail;
+            }
+            int axle = -1;
+            for (int a = 0; a < n_axles; a++)
+                if (axles[a] == (int)link)
+                    axle = a;
+            if (contact != Py_None) {
+                /* summed into that axle's torque, as apply_contact does; a held torque
+                 * on another link is not applied with the law (the Python loop's rule) */
+                if (axle >= 0) {
+                    has_extra[axle] = 1;
+                    axle_extra[axle][0] = e[0];
+                    axle_extra[axle][1] = e[1];
+                    axle_extra[axle][2] = e[2];
+                }
+            } else {
+                if (n_held == CAPI_MAX_JOINTS) {
+                    PyErr_SetString(PyExc_ValueError, "steps_capi: too many external torques");
+                    goto fail;
+                }
+                held_links[n_held] = (int)link;
+                memcpy(held[n_held], e, sizeof e);
+                n_held++;
+            }
+        }
+    }
+    b3handle sm = capi_client(client);
+    if (sm == NULL)
+        goto fail;
+    const int query = ns > 0 || n_wheels > 0;
+    for (Py_ssize_t step = 0; step < n; step++) {
+        double q[CAPI_MAX_JOINTS], qd[CAPI_MAX_JOINTS], resisting[MAX_WHEELS];
+        if (query) {
+            b3handle status = capi_state(sm, body, n_wheels > 0, ok_status);
+            if (status == NULL)
+                goto fail;
+            for (Py_ssize_t i = 0; i < ns; i++) {
+                b3_joint_state s;
+                if (!b3.joint_state(sm, status, sensed[i], &s)) {
+                    PyErr_Format(PyExc_RuntimeError, "joint %d: no state", sensed[i]);
+                    goto fail;
+                }
+                q[i] = s.position;
+                qd[i] = s.velocity;
+            }
+            if (n_wheels > 0) {
+                wheel_state w[MAX_WHEELS];
+                for (int k = 0; k < n_wheels; k++) {
+                    b3_link_state s;
+                    if (!b3.link_state(sm, status, wheels[k], &s)) {
+                        PyErr_Format(PyExc_RuntimeError, "link %d: no state", wheels[k]);
+                        goto fail;
+                    }
+                    memcpy(w[k].p, s.world_position, sizeof w[k].p);
+                    memcpy(w[k].q, s.world_orientation, sizeof w[k].q);
+                    memcpy(w[k].lin, s.linear_velocity, sizeof w[k].lin);
+                    memcpy(w[k].ang, s.angular_velocity, sizeof w[k].ang);
+                }
+                double values[9 * MAX_AXLES];
+                law_forces(pv.buf, w, n_wheels, hv.buf, lv.buf, values, resisting);
+                for (int a = 0; a < n_axles; a++) {
+                    double *v = values + 9 * a;
+                    if (has_extra[a]) {     /* only then: -0.0 + 0.0 would change a sign bit */
+                        v[6] = v[6] + axle_extra[a][0];
+                        v[7] = v[7] + axle_extra[a][1];
+                        v[8] = v[8] + axle_extra[a][2];
+                    }
+                    b3handle cmd = b3.force_command(sm);
+                    b3.force(cmd, body, axles[a], v, v + 3, world);
+                    b3.submit(sm, cmd);
+                    cmd = b3.force_command(sm);
+                    b3.torque(cmd, body, axles[a], v + 6, world);
+                    b3.submit(sm, cmd);
+                }
+            }
+        }
+        for (Py_ssize_t i = 0; i < n_held; i++) {
+            b3handle cmd = b3.force_command(sm);
+            b3.torque(cmd, body, held_links[i], held[i], world);
+            b3.submit(sm, cmd);
+        }
+        /* joint_torques: the motor line, the resisting torques, the frame springs. */
+        b3handle control = b3.control(sm, body, mode);
+        for (Py_ssize_t i = 0; i < nt; i++) {
+            double t = tau[i];
+            if (motor) {
+                const double omega = qd[i];
+                double high = stall - slope * omega;
+                double low = -stall - slope * omega;
+                if (high > limit)
+                    high = limit;
+                if (low < -limit)
+                    low = -limit;
+                t = t > high ? high : t < low ? low : t;
+            }
+            if (n_wheels > 0)
+                t = t - resisting[i];
+            b3.control_force(control, dofs[i], t);
+        }
+        for (Py_ssize_t j = 0; j < m; j++)
+            b3.control_force(control, dofs[nt + j], -stiff[j] * q[ns - m + j] - damp[j] * qd[ns - m + j]);
+        b3.submit(sm, control);
+        b3.submit(sm, b3.step(sm));
+    }
+    if (buffers) {
+        PyBuffer_Release(&pv);
+        PyBuffer_Release(&hv);
+        PyBuffer_Release(&lv);
+    }
+    Py_RETURN_NONE;
+fail:
+    if (buffers) {
+        PyBuffer_Release(&pv);
+        PyBuffer_Release(&hv);
+        PyBuffer_Release(&lv);
+    }
+    return NULL;
+}
+#endif
+
 static PyMethodDef methods[] = {
     {"joint_torques", joint_torques, METH_VARARGS,
      "joint_torques(states, commands, resisting, stiffness, damping, line) -> the wheel and frame joint "
@@ -612,6 +1081,15 @@ static PyMethodDef methods[] = {
     {"steps", steps, METH_VARARGS,
      "steps(n, calls, body, client, sensed, controlled, mode, world, tau, k, c, line, contact, external): "
      "n physics steps of CfmmrPlant.step's loop (plant/cfmmr_plant.py _steps_python)"},
+#ifndef _WIN32
+    {"capi_bind", capi_bind, METH_VARARGS,
+     "capi_bind(path, get_physics_client_address): bind the PyBullet C API of the loaded extension at path"},
+    {"capi_states", capi_states, METH_VARARGS,
+     "capi_states(client, body, joints, links) -> (status type, joint states, link states) through the C API"},
+    {"steps_capi", steps_capi, METH_VARARGS,
+     "steps_capi(n, client, body, sensed, controlled_dofs, mode, world, tau, k, c, line, contact, external, "
+     "ok_status): steps through the PyBullet C API"},
+#endif
     {NULL, NULL, 0, NULL},
 };
 

@@ -22,7 +22,7 @@ from ..components.kinematic.arc import arc_positions, check_axle_count
 from ..components.parameters import DEFAULT, Parameters, check_gauge_positions, parse_gauge_positions
 from .collision import CollisionGeometry
 from .contact import WheelTerrainContact
-from . import physics_clients, state as plant_state
+from . import physics_clients, pybullet_capi, state as plant_state
 from .gauge_errors import GaugeChain, GaugeErrors
 from .model import PlantModel, uses_soil_law
 from .motor import POLOLU_37D_50_7V2 as GEARMOTOR, joint_torques as _joint_torques_py
@@ -31,6 +31,10 @@ try:        # the per-physics-step torques and loop in C (plant/_contact.c); sam
     from ._contact import joint_torques, steps as _native_steps
 except ImportError:         # no compiler at install
     joint_torques, _native_steps = _joint_torques_py, None
+try:        # the same loop through PyBullet's C API (plant/pybullet_capi.py)
+    from ._contact import steps_capi as _capi_steps
+except ImportError:         # no compiler at install, or a platform without it
+    _capi_steps = None
 from .sensors import TWO_PI, StrainGauges, axle_motion, axle_vectors, pair_pose_values, wrap
 from .soil import CARPET_ROLLING_RADIUS_DEFICIT, TERRAIN_SURFACES, BekkerSoil, DiameterSinkage
 from .terrain import build_terrain, terrain_by_name
@@ -138,6 +142,10 @@ class CfmmrPlant:
     #: the physics steps of `step` in C (plant/_contact.c steps) when it is built; the
     #: Python loop (`_steps_python`, the reference) otherwise or when this is False
     native_loop: bool = True
+    #: that C loop through PyBullet's C API (plant/_contact.c steps_capi) where
+    #: plant/pybullet_capi.py verified it for this body; through pybullet's Python
+    #: functions when this is False
+    capi_loop: bool = True
 
     def __init__(self, terrain: str = "carpet", seed: int = 0,
                  x0: float = DEFAULT.task.x0, y0: float = DEFAULT.task.y0,
@@ -419,10 +427,17 @@ class CfmmrPlant:
         c, body = self._client, self._body
         by_name: dict[str, int] = {}
         link_by_name: dict[str, int] = {}
-        for j in range(pb.getNumJoints(body, physicsClientId=c)):
+        self._dof_of: dict[int, int] = {}       # joint index -> its velocity (u) index
+        n_joints = pb.getNumJoints(body, physicsClientId=c)
+        for j in range(n_joints):
             info = pb.getJointInfo(body, j, physicsClientId=c)
             by_name[info[1].decode()] = j
             link_by_name[info[12].decode()] = j
+            self._dof_of[j] = info[4]
+        # The status of a completed state request where the C API reads every joint and
+        # link of this body as pybullet does; None keeps the Python API loop.
+        self._capi_status = (pybullet_capi.verified(c, body, list(range(n_joints)), list(range(n_joints)))
+                             if _capi_steps is not None else None)
         lay = self.layout
         self._wheel_idx = [by_name[n] for n in lay.wheel_joints]
         self._frame_idx = [by_name[fj.name] for fj in lay.frame_joints]
@@ -541,9 +556,15 @@ class CfmmrPlant:
         # the contact law's Python reference (contact.native False) keeps the Python loop
         if _native_steps is not None and self.native_loop and (contact is None or contact.native):
             sensed, controlled, k, damp = self._step_joints()
-            _native_steps(n, _PB_CALLS, self._body, self._client, sensed, controlled, pb.TORQUE_CONTROL,
-                          pb.WORLD_FRAME, tau, k, damp, self._motor_line,
-                          None if contact is None else contact.native_plan(), self._external)
+            plan = None if contact is None else contact.native_plan()
+            if self._capi_status is not None and self.capi_loop:
+                dof = self._dof_of
+                _capi_steps(n, self._client, self._body, sensed, [dof[j] for j in controlled], pb.TORQUE_CONTROL,
+                            pb.WORLD_FRAME, tau, k, damp, self._motor_line, plan, self._external,
+                            self._capi_status)
+            else:
+                _native_steps(n, _PB_CALLS, self._body, self._client, sensed, controlled, pb.TORQUE_CONTROL,
+                              pb.WORLD_FRAME, tau, k, damp, self._motor_line, plan, self._external)
         else:
             self._steps_python(n, tau)
         self._ticks += n
