@@ -132,12 +132,12 @@ def loops(terrains: list[str], seconds: float, repeat: int, n_segments: int, phy
         best = dict.fromkeys(arms, math.inf)
         for _ in range(repeat):
             for arm, (native, capi) in arms.items():
-                CfmmrPlant.capi_loop = capi
+                CfmmrPlant.c_api = capi
                 try:
                     cpu, _, _ = run(terrain, seconds, n_segments, physics_rate, PlantModel(),
                                     native_loop=native, clock=time.process_time)
                 finally:
-                    CfmmrPlant.capi_loop = True
+                    CfmmrPlant.c_api = True
                 best[arm] = min(best[arm], cpu)
         per = {k: v / (seconds * physics_rate) * 1e6 for k, v in best.items()}
         print(f"{terrain:10} {per['capi']:8.1f} {per['c']:8.1f} {per['python']:8.1f}  "

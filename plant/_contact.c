@@ -642,8 +642,7 @@ done:
 #include <stdint.h>
 
 typedef void *b3handle;
-/* struct b3JointSensorState and struct b3LinkState of Bullet's SharedMemoryPublic.h. */
-typedef struct { double position, velocity, reaction[6], motor_torque; } b3_joint_state;
+/* struct b3LinkState of Bullet's SharedMemoryPublic.h. */
 typedef struct {
     double world_position[3], world_orientation[4], local_inertial_position[3], local_inertial_orientation[4],
         link_frame_position[3], link_frame_orientation[4], linear_velocity[3], angular_velocity[3],
@@ -657,7 +656,8 @@ static struct {
     int (*request_forward_kinematics)(b3handle, int);
     b3handle (*submit)(b3handle, b3handle);
     int (*status_type)(b3handle);
-    int (*joint_state)(b3handle, b3handle, int, b3_joint_state *);
+    int (*actual_state)(b3handle, int *, int *, int *, const double **, const double **, const double **,
+                        const double **);
     int (*link_state)(b3handle, b3handle, int, b3_link_state *);
     b3handle (*control)(b3handle, int, int);
     int (*control_force)(b3handle, int, double);
@@ -686,7 +686,7 @@ static PyObject *capi_bind(PyObject *self, PyObject *args)
     static const char *const names[] = {
         "b3RequestActualStateCommandInit", "b3RequestActualStateCommandComputeLinkVelocity",
         "b3RequestActualStateCommandComputeForwardKinematics", "b3SubmitClientCommandAndWaitStatus",
-        "b3GetStatusType", "b3GetJointState", "b3GetLinkState", "b3JointControlCommandInit2",
+        "b3GetStatusType", "b3GetStatusActualState", "b3GetLinkState", "b3JointControlCommandInit2",
         "b3JointControlSetDesiredForceTorque", "b3ApplyExternalForceCommandInit", "b3ApplyExternalForce",
         "b3ApplyExternalTorque", "b3InitStepSimulationCommand",
     };
@@ -706,7 +706,7 @@ static PyObject *capi_bind(PyObject *self, PyObject *args)
     memcpy(&b3.request_forward_kinematics, &found[2], sizeof(void *));
     memcpy(&b3.submit, &found[3], sizeof(void *));
     memcpy(&b3.status_type, &found[4], sizeof(void *));
-    memcpy(&b3.joint_state, &found[5], sizeof(void *));
+    memcpy(&b3.actual_state, &found[5], sizeof(void *));
     memcpy(&b3.link_state, &found[6], sizeof(void *));
     memcpy(&b3.control, &found[7], sizeof(void *));
     memcpy(&b3.control_force, &found[8], sizeof(void *));
@@ -799,77 +799,199 @@ static b3handle capi_state(b3handle sm, int body, int links, int ok_status)
     return status;
 }
 
-/* capi_states(client, body, joints, links) -> (status type, joint states, link
- * states): one request without link velocities or forward kinematics (it changes
- * nothing in the world), read as getJointStates and getLinkStates(..., 0, 0) give
- * them: plant/pybullet_capi.py compares both to tell that the C path reads the
- * world the Python one does. */
+/* The joint coordinates q and rates u of a completed request (the base's pose and
+ * twist first: q[0..6], u[0..5]), as b3GetJointState and pybullet's base queries read
+ * them; -1 with an exception set where an index is beyond them. */
+static int capi_coordinates(b3handle status, const int *qi, const int *ui, Py_ssize_t n, int base,
+                            const double **q, const double **u)
+{
+    int nq = 0, nu = 0;
+    if (!b3.actual_state(status, NULL, &nq, &nu, NULL, q, u, NULL) || *q == NULL || *u == NULL) {
+        PyErr_SetString(PyExc_RuntimeError, "an actual-state request returned no coordinates");
+        return -1;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (qi[i] < 0 || qi[i] >= nq || ui[i] < 0 || ui[i] >= nu) {
+            PyErr_Format(PyExc_RuntimeError, "coordinate (q %d, u %d) beyond the body's %d and %d", qi[i], ui[i],
+                         nq, nu);
+            return -1;
+        }
+    }
+    if (base && (nq < 7 || nu < 6)) {
+        PyErr_Format(PyExc_RuntimeError, "a body with %d and %d coordinates has no free base", nq, nu);
+        return -1;
+    }
+    return 0;
+}
+
+/* A tuple of n doubles. */
+static PyObject *doubles(const double *v, int n)
+{
+    PyObject *t = PyTuple_New(n);
+    if (t == NULL)
+        return NULL;
+    for (int i = 0; i < n; i++) {
+        PyObject *x = PyFloat_FromDouble(v[i]);
+        if (x == NULL) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(t, i, x);
+    }
+    return t;
+}
+
+/* The sensed joints' positions and rates as two tuples into *qs and *us. */
+static int sensed_tuples(const double *q, const double *u, const int *qi, const int *ui, Py_ssize_t n,
+                         PyObject **qs, PyObject **us)
+{
+    *qs = PyTuple_New(n);
+    *us = PyTuple_New(n);
+    if (*qs == NULL || *us == NULL)
+        goto fail;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        PyObject *a = PyFloat_FromDouble(q[qi[i]]), *b = PyFloat_FromDouble(u[ui[i]]);
+        if (a == NULL || b == NULL) {
+            Py_XDECREF(a);
+            Py_XDECREF(b);
+            goto fail;
+        }
+        PyTuple_SET_ITEM(*qs, i, a);
+        PyTuple_SET_ITEM(*us, i, b);
+    }
+    return 0;
+fail:
+    Py_CLEAR(*qs);
+    Py_CLEAR(*us);
+    return -1;
+}
+
+/* A getLinkState-like tuple of link state s: ((COM position), (COM orientation),
+ * (local inertial position), (local inertial orientation), (link frame position),
+ * (link frame orientation)[, (linear velocity), (angular velocity)]). */
+static PyObject *link_tuple(const b3_link_state *s, int velocities)
+{
+    PyObject *t = PyTuple_New(velocities ? 8 : 6);
+    if (t == NULL)
+        return NULL;
+    const double *parts[8] = {s->world_position, s->world_orientation, s->local_inertial_position,
+                              s->local_inertial_orientation, s->link_frame_position, s->link_frame_orientation,
+                              s->linear_velocity, s->angular_velocity};
+    const int sizes[8] = {3, 4, 3, 4, 3, 4, 3, 3};
+    for (int i = 0; i < (velocities ? 8 : 6); i++) {
+        PyObject *v = doubles(parts[i], sizes[i]);
+        if (v == NULL) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(t, i, v);
+    }
+    return t;
+}
+
+/* capi_states(client, body, q_indices, u_indices, links) -> (status type, base
+ * position, base orientation, base linear velocity, base angular velocity, joint
+ * positions, joint rates, link states): one request without link velocities or
+ * forward kinematics (it changes nothing in the world), read as steps_capi and
+ * measure_capi read theirs. plant/pybullet_capi.py compares it with pybullet's
+ * getBasePositionAndOrientation, getBaseVelocity, getJointStates and
+ * getLinkStates(..., 0, 0) to tell that the C path reads the world the Python one does. */
 static PyObject *capi_states(PyObject *self, PyObject *args)
 {
     (void)self;
     int client, body;
-    PyObject *joints_obj, *links_obj;
-    if (!PyArg_ParseTuple(args, "iiOO:capi_states", &client, &body, &joints_obj, &links_obj))
+    PyObject *qi_obj, *ui_obj, *links_obj;
+    if (!PyArg_ParseTuple(args, "iiOOO:capi_states", &client, &body, &qi_obj, &ui_obj, &links_obj))
         return NULL;
-    int joints[CAPI_MAX_JOINTS], links[CAPI_MAX_JOINTS];
-    const Py_ssize_t nj = read_ints(joints_obj, joints, CAPI_MAX_JOINTS, "joints");
-    const Py_ssize_t nl = nj < 0 ? -1 : read_ints(links_obj, links, CAPI_MAX_JOINTS, "links");
+    int qi[CAPI_MAX_JOINTS], ui[CAPI_MAX_JOINTS], links[CAPI_MAX_JOINTS];
+    const Py_ssize_t nj = read_ints(qi_obj, qi, CAPI_MAX_JOINTS, "q_indices");
+    const Py_ssize_t nu = nj < 0 ? -1 : read_ints(ui_obj, ui, CAPI_MAX_JOINTS, "u_indices");
+    const Py_ssize_t nl = nu < 0 ? -1 : read_ints(links_obj, links, CAPI_MAX_JOINTS, "links");
     if (nl < 0)
         return NULL;
+    if (nu != nj) {
+        PyErr_SetString(PyExc_ValueError, "capi_states: q_indices and u_indices disagree");
+        return NULL;
+    }
     b3handle sm = capi_client(client);
     if (sm == NULL)
         return NULL;
     b3handle status = capi_state(sm, body, 0, -1);
-    PyObject *js = PyList_New(0), *ls = PyList_New(0);
-    if (js == NULL || ls == NULL)
+    const double *q, *u;
+    if (capi_coordinates(status, qi, ui, nj, 1, &q, &u) < 0)
+        return NULL;
+    PyObject *qs = NULL, *us = NULL, *ls = PyList_New(nl);
+    if (ls == NULL || sensed_tuples(q, u, qi, ui, nj, &qs, &us) < 0)
         goto fail;
-    for (Py_ssize_t i = 0; i < nj; i++) {
-        b3_joint_state s;
-        if (!b3.joint_state(sm, status, joints[i], &s)) {
-            PyErr_Format(PyExc_RuntimeError, "joint %d: no state", joints[i]);
-            goto fail;
-        }
-        PyObject *t = Py_BuildValue("(dd(dddddd)d)", s.position, s.velocity, s.reaction[0], s.reaction[1],
-                                    s.reaction[2], s.reaction[3], s.reaction[4], s.reaction[5], s.motor_torque);
-        if (t == NULL || PyList_Append(js, t) < 0) {
-            Py_XDECREF(t);
-            goto fail;
-        }
-        Py_DECREF(t);
-    }
     for (Py_ssize_t i = 0; i < nl; i++) {
-        b3_link_state s;
-        if (!b3.link_state(sm, status, links[i], &s)) {
+        b3_link_state st;
+        if (!b3.link_state(sm, status, links[i], &st)) {
             PyErr_Format(PyExc_RuntimeError, "link %d: no state", links[i]);
             goto fail;
         }
-        PyObject *t = Py_BuildValue("((ddd)(dddd)(ddd)(dddd)(ddd)(dddd))",
-                                    s.world_position[0], s.world_position[1], s.world_position[2],
-                                    s.world_orientation[0], s.world_orientation[1], s.world_orientation[2],
-                                    s.world_orientation[3], s.local_inertial_position[0],
-                                    s.local_inertial_position[1], s.local_inertial_position[2],
-                                    s.local_inertial_orientation[0], s.local_inertial_orientation[1],
-                                    s.local_inertial_orientation[2], s.local_inertial_orientation[3],
-                                    s.link_frame_position[0], s.link_frame_position[1], s.link_frame_position[2],
-                                    s.link_frame_orientation[0], s.link_frame_orientation[1],
-                                    s.link_frame_orientation[2], s.link_frame_orientation[3]);
-        if (t == NULL || PyList_Append(ls, t) < 0) {
-            Py_XDECREF(t);
+        PyObject *t = link_tuple(&st, 0);
+        if (t == NULL)
             goto fail;
-        }
-        Py_DECREF(t);
+        PyList_SET_ITEM(ls, i, t);
     }
-    return Py_BuildValue("(iNN)", b3.status_type(status), js, ls);
+    return Py_BuildValue("(iNNNNNNN)", b3.status_type(status), doubles(q, 3), doubles(q + 3, 4), doubles(u, 3),
+                         doubles(u + 3, 3), qs, us, ls);
 fail:
-    Py_XDECREF(js);
+    Py_XDECREF(qs);
+    Py_XDECREF(us);
     Py_XDECREF(ls);
     return NULL;
 }
 
-/* steps_capi(n, client, body, sensed, controlled_dofs, mode, world, tau, k, c, line,
- *            contact, external, ok_status): `steps` through the C API. sensed are
- * joint indices, controlled_dofs the u indices (pybullet.getJointInfo [4]) of the
- * controlled joints in their order; ok_status the status type of a completed
+/* measure_capi(client, body, link, q_indices, u_indices, ok_status) -> (base position,
+ * base orientation, base linear velocity, base angular velocity, link frame position,
+ * link frame orientation, link linear velocity, link angular velocity, joint
+ * positions, joint rates): what CfmmrPlant._measure reads with
+ * getBasePositionAndOrientation, getBaseVelocity, getLinkState(body, link, 1, 1) and
+ * getJointStates, from one request with link velocities and forward kinematics (the
+ * one of getLinkState; the other three read nothing it changes). */
+static PyObject *measure_capi(PyObject *self, PyObject *args)
+{
+    (void)self;
+    int client, body, link, ok_status;
+    PyObject *qi_obj, *ui_obj;
+    if (!PyArg_ParseTuple(args, "iiiOOi:measure_capi", &client, &body, &link, &qi_obj, &ui_obj, &ok_status))
+        return NULL;
+    int qi[CAPI_MAX_JOINTS], ui[CAPI_MAX_JOINTS];
+    const Py_ssize_t nj = read_ints(qi_obj, qi, CAPI_MAX_JOINTS, "q_indices");
+    const Py_ssize_t nu = nj < 0 ? -1 : read_ints(ui_obj, ui, CAPI_MAX_JOINTS, "u_indices");
+    if (nu < 0)
+        return NULL;
+    if (nu != nj) {
+        PyErr_SetString(PyExc_ValueError, "measure_capi: q_indices and u_indices disagree");
+        return NULL;
+    }
+    b3handle sm = capi_client(client);
+    if (sm == NULL)
+        return NULL;
+    b3handle status = capi_state(sm, body, 1, ok_status);
+    if (status == NULL)
+        return NULL;
+    const double *q, *u;
+    if (capi_coordinates(status, qi, ui, nj, 1, &q, &u) < 0)
+        return NULL;
+    b3_link_state st;
+    if (!b3.link_state(sm, status, link, &st)) {
+        PyErr_Format(PyExc_RuntimeError, "link %d: no state", link);
+        return NULL;
+    }
+    PyObject *qs, *us;
+    if (sensed_tuples(q, u, qi, ui, nj, &qs, &us) < 0)
+        return NULL;
+    return Py_BuildValue("(NNNNNNNNNN)", doubles(q, 3), doubles(q + 3, 4), doubles(u, 3), doubles(u + 3, 3),
+                         doubles(st.link_frame_position, 3), doubles(st.link_frame_orientation, 4),
+                         doubles(st.linear_velocity, 3), doubles(st.angular_velocity, 3), qs, us);
+}
+
+/* steps_capi(n, client, body, sensed_q, sensed_u, controlled_dofs, mode, world, tau, k,
+ *            c, line, contact, external, ok_status): `steps` through the C API. sensed_q
+ * and sensed_u are the sensed joints' q and u indices (pybullet.getJointInfo [3] and
+ * [4]), controlled_dofs the u indices of the controlled joints in their order; ok_status the status type of a completed
  * actual-state request (plant/pybullet_capi.py). Per physics step: one actual-state
  * request (the sensed joints' states and, with the contact law, the wheels' link
  * states with velocities and forward kinematics: what getJointStates and
@@ -881,18 +1003,20 @@ static PyObject *steps_capi(PyObject *self, PyObject *args)
     (void)self;
     Py_ssize_t n;
     int client, body, mode, world, ok_status;
-    PyObject *sensed_obj, *dofs_obj, *tau_obj, *k_obj, *c_obj, *line, *contact, *external;
-    if (!PyArg_ParseTuple(args, "niiOOiiOOOOOO!i:steps_capi", &n, &client, &body, &sensed_obj, &dofs_obj, &mode,
-                          &world, &tau_obj, &k_obj, &c_obj, &line, &contact, &PyDict_Type, &external, &ok_status))
+    PyObject *sensed_obj, *sensed_u_obj, *dofs_obj, *tau_obj, *k_obj, *c_obj, *line, *contact, *external;
+    if (!PyArg_ParseTuple(args, "niiOOOiiOOOOOO!i:steps_capi", &n, &client, &body, &sensed_obj, &sensed_u_obj,
+                          &dofs_obj, &mode, &world, &tau_obj, &k_obj, &c_obj, &line, &contact, &PyDict_Type,
+                          &external, &ok_status))
         return NULL;
     if (contact != Py_None && (!PyTuple_Check(contact) || PyTuple_GET_SIZE(contact) != 5)) {
         PyErr_SetString(PyExc_ValueError, "steps_capi: contact must be None or a 5-tuple");
         return NULL;
     }
-    int sensed[CAPI_MAX_JOINTS], dofs[CAPI_MAX_JOINTS];
+    int sensed[CAPI_MAX_JOINTS], sensed_u[CAPI_MAX_JOINTS], dofs[CAPI_MAX_JOINTS];
     double tau[CAPI_MAX_JOINTS], stiff[CAPI_MAX_JOINTS], damp[CAPI_MAX_JOINTS];
-    const Py_ssize_t ns = read_ints(sensed_obj, sensed, CAPI_MAX_JOINTS, "sensed");
-    const Py_ssize_t nd = ns < 0 ? -1 : read_ints(dofs_obj, dofs, CAPI_MAX_JOINTS, "controlled_dofs");
+    const Py_ssize_t ns = read_ints(sensed_obj, sensed, CAPI_MAX_JOINTS, "sensed_q");
+    const Py_ssize_t nsu = ns < 0 ? -1 : read_ints(sensed_u_obj, sensed_u, CAPI_MAX_JOINTS, "sensed_u");
+    const Py_ssize_t nd = nsu < 0 ? -1 : read_ints(dofs_obj, dofs, CAPI_MAX_JOINTS, "controlled_dofs");
     const Py_ssize_t nt = nd < 0 ? -1 : read_doubles(tau_obj, tau, CAPI_MAX_JOINTS, "tau");
     const Py_ssize_t m = nt < 0 ? -1 : read_doubles(k_obj, stiff, CAPI_MAX_JOINTS, "k");
     const Py_ssize_t mc = m < 0 ? -1 : read_doubles(c_obj, damp, CAPI_MAX_JOINTS, "c");
@@ -909,7 +1033,7 @@ static PyObject *steps_capi(PyObject *self, PyObject *args)
         }
         stall = l[0], slope = l[1], limit = l[2];
     }
-    if (mc != m || nd != nt + m || ns < m || (motor && ns < nt + m)) {
+    if (nsu != ns || mc != m || nd != nt + m || ns < m || (motor && ns < nt + m)) {
         PyErr_SetString(PyExc_ValueError, "steps_capi: sensed, controlled_dofs, tau, k and c disagree");
         return NULL;
     }
@@ -988,14 +1112,12 @@ static PyObject *steps_capi(PyObject *self, PyObject *args)
             b3handle status = capi_state(sm, body, n_wheels > 0, ok_status);
             if (status == NULL)
                 goto fail;
+            const double *qa, *ua;
+            if (capi_coordinates(status, sensed, sensed_u, ns, 0, &qa, &ua) < 0)
+                goto fail;
             for (Py_ssize_t i = 0; i < ns; i++) {
-                b3_joint_state s;
-                if (!b3.joint_state(sm, status, sensed[i], &s)) {
-                    PyErr_Format(PyExc_RuntimeError, "joint %d: no state", sensed[i]);
-                    goto fail;
-                }
-                q[i] = s.position;
-                qd[i] = s.velocity;
+                q[i] = qa[sensed[i]];
+                qd[i] = ua[sensed_u[i]];
             }
             if (n_wheels > 0) {
                 wheel_state w[MAX_WHEELS];
@@ -1085,10 +1207,14 @@ static PyMethodDef methods[] = {
     {"capi_bind", capi_bind, METH_VARARGS,
      "capi_bind(path, get_physics_client_address): bind the PyBullet C API of the loaded extension at path"},
     {"capi_states", capi_states, METH_VARARGS,
-     "capi_states(client, body, joints, links) -> (status type, joint states, link states) through the C API"},
+     "capi_states(client, body, q_indices, u_indices, links) -> (status type, base pose and twist, joint "
+     "positions and rates, link states) through the C API"},
     {"steps_capi", steps_capi, METH_VARARGS,
-     "steps_capi(n, client, body, sensed, controlled_dofs, mode, world, tau, k, c, line, contact, external, "
-     "ok_status): steps through the PyBullet C API"},
+     "steps_capi(n, client, body, sensed_q, sensed_u, controlled_dofs, mode, world, tau, k, c, line, contact, "
+     "external, ok_status): steps through the PyBullet C API"},
+    {"measure_capi", measure_capi, METH_VARARGS,
+     "measure_capi(client, body, link, q_indices, u_indices, ok_status) -> the base, the link and the joints "
+     "as CfmmrPlant._measure reads them, through the PyBullet C API"},
 #endif
     {NULL, NULL, 0, NULL},
 };

@@ -31,10 +31,10 @@ try:        # the per-physics-step torques and loop in C (plant/_contact.c); sam
     from ._contact import joint_torques, steps as _native_steps
 except ImportError:         # no compiler at install
     joint_torques, _native_steps = _joint_torques_py, None
-try:        # the same loop through PyBullet's C API (plant/pybullet_capi.py)
-    from ._contact import steps_capi as _capi_steps
+try:        # the same loop and the sensing's reads through PyBullet's C API (plant/pybullet_capi.py)
+    from ._contact import measure_capi as _capi_measure, steps_capi as _capi_steps
 except ImportError:         # no compiler at install, or a platform without it
-    _capi_steps = None
+    _capi_measure = _capi_steps = None
 from .sensors import TWO_PI, StrainGauges, axle_motion, axle_vectors, pair_pose_values, wrap
 from .soil import CARPET_ROLLING_RADIUS_DEFICIT, TERRAIN_SURFACES, BekkerSoil, DiameterSinkage
 from .terrain import build_terrain, terrain_by_name
@@ -142,10 +142,10 @@ class CfmmrPlant:
     #: the physics steps of `step` in C (plant/_contact.c steps) when it is built; the
     #: Python loop (`_steps_python`, the reference) otherwise or when this is False
     native_loop: bool = True
-    #: that C loop through PyBullet's C API (plant/_contact.c steps_capi) where
-    #: plant/pybullet_capi.py verified it for this body; through pybullet's Python
-    #: functions when this is False
-    capi_loop: bool = True
+    #: that C loop and the sensing's state reads through PyBullet's C API
+    #: (plant/_contact.c steps_capi, measure_capi) where plant/pybullet_capi.py verified
+    #: it for this body; through pybullet's Python functions when this is False
+    c_api: bool = True
 
     def __init__(self, terrain: str = "carpet", seed: int = 0,
                  x0: float = DEFAULT.task.x0, y0: float = DEFAULT.task.y0,
@@ -427,17 +427,16 @@ class CfmmrPlant:
         c, body = self._client, self._body
         by_name: dict[str, int] = {}
         link_by_name: dict[str, int] = {}
-        self._dof_of: dict[int, int] = {}       # joint index -> its velocity (u) index
-        n_joints = pb.getNumJoints(body, physicsClientId=c)
-        for j in range(n_joints):
+        q_index: dict[int, int] = {}            # joint index -> its position (q) coordinate
+        self._dof_of: dict[int, int] = {}       # joint index -> its velocity (u) coordinate
+        for j in range(pb.getNumJoints(body, physicsClientId=c)):
             info = pb.getJointInfo(body, j, physicsClientId=c)
             by_name[info[1].decode()] = j
             link_by_name[info[12].decode()] = j
-            self._dof_of[j] = info[4]
-        # The status of a completed state request where the C API reads every joint and
-        # link of this body as pybullet does; None keeps the Python API loop.
-        self._capi_status = (pybullet_capi.verified(c, body, list(range(n_joints)), list(range(n_joints)))
-                             if _capi_steps is not None else None)
+            q_index[j], self._dof_of[j] = info[3], info[4]
+        # The status of a completed state request where the C API reads this body as
+        # pybullet does; None keeps pybullet's Python functions.
+        self._capi_status = pybullet_capi.verified(c, body) if _capi_steps is not None else None
         lay = self.layout
         self._wheel_idx = [by_name[n] for n in lay.wheel_joints]
         self._frame_idx = [by_name[fj.name] for fj in lay.frame_joints]
@@ -449,6 +448,9 @@ class CfmmrPlant:
         # Axle j's link, j = 1 .. N (the rear axle is the base, -1).
         self._axle_links = [link_by_name[n] for n in lay.axle_links] + [-1]
         self._sensed_idx = self._wheel_idx + self._frame_idx
+        self._sensed_q = [q_index[j] for j in self._sensed_idx]
+        self._sensed_u = [self._dof_of[j] for j in self._sensed_idx]
+        self._q_index = q_index
         # The bending and the twist angles among getJointStates(self._sensed_idx).
         n_wheels = len(self._wheel_idx)
         self._bend_of = _picker([n_wheels + i for i in self._bend_pos])
@@ -557,11 +559,11 @@ class CfmmrPlant:
         if _native_steps is not None and self.native_loop and (contact is None or contact.native):
             sensed, controlled, k, damp = self._step_joints()
             plan = None if contact is None else contact.native_plan()
-            if self._capi_status is not None and self.capi_loop:
-                dof = self._dof_of
-                _capi_steps(n, self._client, self._body, sensed, [dof[j] for j in controlled], pb.TORQUE_CONTROL,
-                            pb.WORLD_FRAME, tau, k, damp, self._motor_line, plan, self._external,
-                            self._capi_status)
+            if self._capi_status is not None and self.c_api:
+                dof, qi = self._dof_of, self._q_index
+                _capi_steps(n, self._client, self._body, [qi[j] for j in sensed], [dof[j] for j in sensed],
+                            [dof[j] for j in controlled], pb.TORQUE_CONTROL, pb.WORLD_FRAME, tau, k, damp,
+                            self._motor_line, plan, self._external, self._capi_status)
             else:
                 _native_steps(n, _PB_CALLS, self._body, self._client, sensed, controlled, pb.TORQUE_CONTROL,
                               pb.WORLD_FRAME, tau, k, damp, self._motor_line, plan, self._external)
@@ -628,11 +630,16 @@ class CfmmrPlant:
         # Positional arguments, keyword parsing is a measurable share of each call:
         # (body, physicsClientId); getLinkState(body, link, computeLinkVelocity,
         # computeForwardKinematics, physicsClientId).
-        p2, q2 = pb.getBasePositionAndOrientation(body, c)
-        v2, w2 = pb.getBaseVelocity(body, c)
-        _, _, _, _, p1, q1, v1, w1 = pb.getLinkState(body, self._front, 1, 1, c)
-        columns = zip(*pb.getJointStates(body, self._sensed_idx, c))
-        q, qdot = next(columns), next(columns)       # joint positions, rates
+        if self._capi_status is not None and self.c_api:
+            # the same numbers from one state request (plant/_contact.c measure_capi)
+            p2, q2, v2, w2, p1, q1, v1, w1, q, qdot = _capi_measure(c, body, self._front, self._sensed_q,
+                                                                    self._sensed_u, self._capi_status)
+        else:
+            p2, q2 = pb.getBasePositionAndOrientation(body, c)
+            v2, w2 = pb.getBaseVelocity(body, c)
+            _, _, _, _, p1, q1, v1, w1 = pb.getLinkState(body, self._front, 1, 1, c)
+            columns = zip(*pb.getJointStates(body, self._sensed_idx, c))
+            q, qdot = next(columns), next(columns)       # joint positions, rates
         phi1, slip1l, slip1r, left1, right1 = axle_motion(q1, d, v1, w1, r_w, qdot[0], qdot[1])
         phi2, slip2l, slip2r, left2, right2 = axle_motion(q2, d, v2, w2, r_w, qdot[2], qdot[3])
         x_R, y_R, phi_R, gamma, off_tracking, psi1, psi2 = pair_pose_values(

@@ -10,8 +10,9 @@ an exported function; `bind` returns False where any of that is missing (another
 platform, a stripped build, no C extension), and the plant keeps the Python API loop.
 
 `verified` then checks, per client and body, that one state request through the C
-API gives exactly the joint and link states pybullet's getJointStates and getLinkStates
-give, and returns the status type of a completed request (Bullet numbers its status
+API gives exactly the base pose and twist, joint positions and rates and link states
+that pybullet's getBasePositionAndOrientation, getBaseVelocity, getJointStates and
+getLinkStates give, and returns the status type of a completed request (Bullet numbers its status
 enum by position, so it is read, not assumed). A plant uses the C path only after
 that check (tests/plant/test_plant_native_loop.py holds both paths to the same bits).
 """
@@ -97,19 +98,25 @@ def _bind() -> bool:
     return True
 
 
-def verified(client: int, body: int, joints: list[int], links: list[int]) -> int | None:
-    """The status type of a completed state request when the C API reads body's
-    joints and links exactly as pybullet's Python functions do; None otherwise.
-    pybullet reads first: where it refuses the body or a joint, the C API is not asked
-    (a failed request's status must not be read)."""
+def verified(client: int, body: int) -> int | None:
+    """The status type of a completed state request when the C API reads body's base
+    pose and twist, every joint's position and rate and every link's state exactly
+    as pybullet's Python functions do; None otherwise. pybullet reads first: where it
+    refuses the body, the C API is not asked (a failed request's status must not be
+    read)."""
     if not bind():
         return None
     try:
-        py_joints = [tuple(s) for s in pb.getJointStates(body, joints, physicsClientId=client)] if joints else []
-        py_links = [tuple(s[:6]) for s in pb.getLinkStates(body, links, 0, 0, physicsClientId=client)] if links else []
-        status, joint_states, link_states = _contact.capi_states(client, body, joints, links)
+        joints = list(range(pb.getNumJoints(body, physicsClientId=client)))
+        info = [pb.getJointInfo(body, j, physicsClientId=client) for j in joints]
+        py = (*pb.getBasePositionAndOrientation(body, physicsClientId=client),
+              *pb.getBaseVelocity(body, physicsClientId=client))
+        py_joints = [tuple(s[:2]) for s in pb.getJointStates(body, joints, physicsClientId=client)] if joints else []
+        py_links = [tuple(s[:6]) for s in pb.getLinkStates(body, joints, 0, 0, physicsClientId=client)] if joints else []
+        status, *base, qs, us, links = _contact.capi_states(client, body, [i[3] for i in info], [i[4] for i in info],
+                                                            joints)
     except (pb.error, RuntimeError):
         return None
-    if joint_states != py_joints or link_states != py_links:
+    if tuple(base) != py or list(zip(qs, us)) != py_joints or links != py_links:
         return None
     return status

@@ -30,7 +30,7 @@ def _drive(loop: str, terrain: str, torque: bool, n_axles: int = 2, **kwargs) ->
         if loop == "capi" and plant._capi_status is None:
             pytest.fail("the C API loop was not verified for this plant (plant/pybullet_capi.py)")
         plant.native_loop = loop != "python"
-        plant.capi_loop = loop == "capi"
+        plant.c_api = loop == "capi"
         if torque:      # a held external torque: the contact's sum, or its own call
             plant.set_axle_torque(1, (0.0, 0.02, 0.05))
         rows = []

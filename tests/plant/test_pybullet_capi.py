@@ -69,9 +69,8 @@ def test_verification_accepts_a_body_and_refuses_one_that_is_not_there(bound) ->
             linkPositions=[(0, 0, 0.3)], linkOrientations=[(0, 0, 0, 1)], linkInertialFramePositions=[(0, 0, 0)],
             linkInertialFrameOrientations=[(0, 0, 0, 1)], linkParentIndices=[0], linkJointTypes=[pb.JOINT_REVOLUTE],
             linkJointAxis=[(0, 1, 0)], physicsClientId=c)
-        assert pybullet_capi.verified(c, body, [0], [0]) is not None
-        assert pybullet_capi.verified(c, body + 7, [0], [0]) is None
-        assert pybullet_capi.verified(c, body, [5], []) is None      # no such joint
+        assert pybullet_capi.verified(c, body) is not None
+        assert pybullet_capi.verified(c, body + 7) is None
     finally:
         pb.disconnect(c)
 
@@ -82,9 +81,12 @@ def test_steps_capi_raises_for_a_disconnected_client_and_for_disagreeing_argumen
     c = pb.connect(pb.DIRECT)
     pb.disconnect(c)
     with pytest.raises(RuntimeError, match="not connected"):
-        _contact.steps_capi(1, c, 0, [], [], pb.TORQUE_CONTROL, pb.WORLD_FRAME, [], [], [], None, None, {}, 0)
+        _contact.measure_capi(c, 0, 0, [], [], 0)
+    with pytest.raises(RuntimeError, match="not connected"):
+        _contact.steps_capi(1, c, 0, [], [], [], pb.TORQUE_CONTROL, pb.WORLD_FRAME, [], [], [], None, None, {}, 0)
     with pytest.raises(ValueError, match="disagree"):   # two controlled dofs, one torque
-        _contact.steps_capi(1, c, 0, [], [6, 7], pb.TORQUE_CONTROL, pb.WORLD_FRAME, [0.1], [], [], None, None, {}, 0)
+        _contact.steps_capi(1, c, 0, [], [], [6, 7], pb.TORQUE_CONTROL, pb.WORLD_FRAME, [0.1], [], [], None, None, {},
+                            0)
     with pytest.raises(ValueError, match="at most"):
-        _contact.steps_capi(1, c, 0, list(range(65)), [], pb.TORQUE_CONTROL, pb.WORLD_FRAME, [], [], [], None,
+        _contact.steps_capi(1, c, 0, list(range(65)), [], [], pb.TORQUE_CONTROL, pb.WORLD_FRAME, [], [], [], None,
                             None, {}, 0)
