@@ -35,6 +35,7 @@ except ImportError:             # no compiler at install
 _HIDDEN = "getPhysicsClient"
 _EXPORTED = "b3SubmitClientCommandAndWaitStatus"
 _SHT_SYMTAB, _SHT_DYNSYM = 2, 11
+_STT_FUNC = 2
 # Elf64_Sym: st_name, st_info, st_other, st_shndx, st_value, st_size.
 _SYMBOL = np.dtype([("name", "<u4"), ("info", "u1"), ("other", "u1"), ("shndx", "<u2"),
                     ("value", "<u8"), ("size", "<u8")])
@@ -42,8 +43,8 @@ _bound: bool | None = None
 
 
 def elf_symbols(path: str | Path, names: set[str]) -> dict[str, int]:
-    """The values (addresses relative to the load base) of the defined `names` in the
-    ELF64 little-endian file at `path`, from its .symtab and .dynsym; {} for any other
+    """The values (addresses relative to the load base) of the functions `names` defined
+    in the ELF64 little-endian file at `path`, from its .symtab and .dynsym; {} for any other
     file. The file is mapped, not read: of pybullet's 140 MB extension only the
     section headers, the string tables searched and the symbol tables are touched."""
     with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as data:
@@ -65,7 +66,7 @@ def elf_symbols(path: str | Path, names: set[str]) -> dict[str, int]:
                 at = data.find(key, str_offset, str_offset + str_size)
                 while at >= 0:
                     hit = np.flatnonzero((table["name"] == at - str_offset) & (table["shndx"] != 0)
-                                         & (table["value"] != 0))
+                                         & (table["value"] != 0) & ((table["info"] & 0xF) == _STT_FUNC))
                     if hit.size:
                         found[name] = int(table["value"][hit[0]])
                         break
@@ -93,8 +94,8 @@ def _bind() -> bool:
             return False
         exported = ctypes.cast(getattr(ctypes.CDLL(path), _EXPORTED), ctypes.c_void_p).value
         _contact.capi_bind(path, exported - symbols[_EXPORTED] + symbols[_HIDDEN])
-    except (OSError, ValueError, AttributeError):
-        return False
+    except (OSError, ValueError, AttributeError, IndexError, struct.error):
+        return False            # not an ELF file this reader understands, or not loadable
     return True
 
 

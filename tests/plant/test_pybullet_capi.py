@@ -1,5 +1,5 @@
 """plant/pybullet_capi.py: the ELF symbol lookup against a library compiled here
-(its hidden function's address as the library itself reports it), the verification
+(its hidden function's address as the library itself reports it; functions only), the verification
 that refuses a body the C API cannot read, and plant/_contact.c steps_capi's errors
 for a disconnected client and for arguments that disagree (an exception, no crash)."""
 from __future__ import annotations
@@ -22,6 +22,7 @@ __attribute__((visibility("hidden"))) int hidden_increment(int x) { return x + 1
 __attribute__((visibility("hidden"))) int long_name_hidden_increment(int x) { return x + 2; }
 void *hidden_address(void) { return (void *)&hidden_increment; }
 int call_both(int x) { return hidden_increment(x) + long_name_hidden_increment(x); }
+int exported_counter = 3;
 """
 
 
@@ -37,8 +38,8 @@ def library(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_a_hidden_functions_address_is_found_as_the_library_reports_it(library: Path) -> None:
     names = {"hidden_increment", "long_name_hidden_increment", "hidden_address"}
-    found = pybullet_capi.elf_symbols(library, names | {"no_such_symbol"})
-    assert set(found) == names          # an absent name is left out, not guessed
+    found = pybullet_capi.elf_symbols(library, names | {"no_such_symbol", "exported_counter"})
+    assert set(found) == names          # an absent name and a variable are left out
     lib = ctypes.CDLL(str(library))
     lib.hidden_address.restype = ctypes.c_void_p
     bias = ctypes.cast(lib.hidden_address, ctypes.c_void_p).value - found["hidden_address"]
