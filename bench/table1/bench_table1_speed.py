@@ -22,7 +22,8 @@ ratio of the best of each. Run from the repository root:
 `--only husky`; the campaign alone: `--only campaign`.
 
 Before the campaign, the cfmmr package is byte-compiled, as pip does when it
-installs a wheel (bench/bytecode.py says why).
+installs a wheel (bench/bytecode.py says why), and the FMUs are built into the
+cache the campaign loads them from.
 """
 from __future__ import annotations
 
@@ -118,6 +119,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{TESTS} tests x {a.trials} trials x {TRIAL_SECONDS:g} s = {sim:g} s simulated, {a.workers} workers")
     if a.only != "husky":
         byte_compile()
+        # the FMUs the campaign loads, built into the cache it uses before the clock
+        # starts (a changed source would otherwise put its rebuild into the first pair)
+        from cfmmr.fmus.cmd_build import ensure_built
+
+        ensure_built()
     camps: list[float] = []
     huskies: list[float] = []
     for r in range(max(1, a.repeat)):
