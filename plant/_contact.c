@@ -39,6 +39,7 @@
  *   from plant/pybullet_capi.py): the same commands with the same values. */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <limits.h>
 #include <math.h>
 #include <string.h>
 
@@ -339,6 +340,19 @@ static int state_item(PyObject *states_fast, Py_ssize_t s, Py_ssize_t j, double 
     return rc;
 }
 
+/* The torque command t at wheel rate omega through the motor's torque-speed line
+ * (stall torque, slope) and its current limit (plant/motor.py). */
+static double motor_line(double t, double omega, double stall, double slope, double limit)
+{
+    double high = stall - slope * omega;
+    double low = -stall - slope * omega;
+    if (high > limit)
+        high = limit;
+    if (low < -limit)
+        low = -limit;
+    return t > high ? high : t < low ? low : t;
+}
+
 /* joint_torques(states, commands, resisting, stiffness, damping, line) -> list: the
  * reference plant/motor.py joint_torques in C, the same operations in the same order. */
 static PyObject *joint_torques(PyObject *self, PyObject *args)
@@ -394,13 +408,7 @@ static PyObject *joint_torques(PyObject *self, PyObject *args)
             double omega;
             if (state_item(sf, i, 1, &omega) < 0)
                 goto fail;
-            double high = stall - slope * omega;
-            double low = -stall - slope * omega;
-            if (high > limit)
-                high = limit;
-            if (low < -limit)
-                low = -limit;
-            t = t > high ? high : t < low ? low : t;
+            t = motor_line(t, omega, stall, slope, limit);
         }
         if (rf != NULL) {
             double tr;
@@ -690,6 +698,12 @@ static PyObject *capi_bind(PyObject *self, PyObject *args)
         "b3JointControlSetDesiredForceTorque", "b3ApplyExternalForceCommandInit", "b3ApplyExternalForce",
         "b3ApplyExternalTorque", "b3InitStepSimulationCommand",
     };
+    /* The function-pointer members in the order of names (object pointers to them). */
+    void *const slots[] = {
+        &b3.request_state, &b3.request_link_velocity, &b3.request_forward_kinematics, &b3.submit,
+        &b3.status_type, &b3.actual_state, &b3.link_state, &b3.control, &b3.control_force,
+        &b3.force_command, &b3.force, &b3.torque, &b3.step,
+    };
     void *found[sizeof names / sizeof names[0]];
     for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
         found[i] = dlsym(lib, names[i]);
@@ -699,21 +713,10 @@ static PyObject *capi_bind(PyObject *self, PyObject *args)
             return NULL;
         }
     }
-    /* The handle stays open: the module is Python's and is never unloaded. */
+    /* Closing drops only this reference: Python keeps its extension modules loaded. */
     dlclose(lib);
-    memcpy(&b3.request_state, &found[0], sizeof(void *));
-    memcpy(&b3.request_link_velocity, &found[1], sizeof(void *));
-    memcpy(&b3.request_forward_kinematics, &found[2], sizeof(void *));
-    memcpy(&b3.submit, &found[3], sizeof(void *));
-    memcpy(&b3.status_type, &found[4], sizeof(void *));
-    memcpy(&b3.actual_state, &found[5], sizeof(void *));
-    memcpy(&b3.link_state, &found[6], sizeof(void *));
-    memcpy(&b3.control, &found[7], sizeof(void *));
-    memcpy(&b3.control_force, &found[8], sizeof(void *));
-    memcpy(&b3.force_command, &found[9], sizeof(void *));
-    memcpy(&b3.force, &found[10], sizeof(void *));
-    memcpy(&b3.torque, &found[11], sizeof(void *));
-    memcpy(&b3.step, &found[12], sizeof(void *));
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
+        memcpy(slots[i], &found[i], sizeof(void *));
     const uintptr_t fn = (uintptr_t)address;
     memcpy(&b3.client, &fn, sizeof(void *));
     b3.bound = 1;
@@ -733,50 +736,46 @@ static b3handle capi_client(int client)
     return sm;
 }
 
-/* n ints of a sequence into out (at most max); their number or -1. */
-static Py_ssize_t read_ints(PyObject *seq, int *out, Py_ssize_t max, const char *what)
+/* The items of a sequence (at most max) into ints, or into doubles where ints is
+ * NULL; their number, or -1 with an exception set. */
+static Py_ssize_t read_numbers(PyObject *seq, int *ints, double *doubles, Py_ssize_t max, const char *what)
 {
     PyObject *fast = PySequence_Fast(seq, what);
     if (fast == NULL)
         return -1;
     const Py_ssize_t n = PySequence_Fast_GET_SIZE(fast);
+    Py_ssize_t rc = n;
     if (n > max) {
         PyErr_Format(PyExc_ValueError, "%s: at most %zd", what, max);
-        Py_DECREF(fast);
-        return -1;
+        rc = -1;
     }
-    for (Py_ssize_t i = 0; i < n; i++) {
-        const long v = PyLong_AsLong(PySequence_Fast_GET_ITEM(fast, i));
-        if (v == -1 && PyErr_Occurred()) {
-            Py_DECREF(fast);
-            return -1;
+    for (Py_ssize_t i = 0; rc >= 0 && i < n; i++) {
+        if (ints == NULL) {
+            if (item_double(fast, i, &doubles[i]) < 0)
+                rc = -1;
+            continue;
         }
-        out[i] = (int)v;
+        const long v = PyLong_AsLong(PySequence_Fast_GET_ITEM(fast, i));
+        if (v == -1 && PyErr_Occurred())
+            rc = -1;
+        else if (v < INT_MIN || v > INT_MAX) {
+            PyErr_Format(PyExc_OverflowError, "%s: %ld is not an index", what, v);
+            rc = -1;
+        } else
+            ints[i] = (int)v;
     }
     Py_DECREF(fast);
-    return n;
+    return rc;
 }
 
-/* n doubles of a sequence into out (at most max); their number or -1. */
+static Py_ssize_t read_ints(PyObject *seq, int *out, Py_ssize_t max, const char *what)
+{
+    return read_numbers(seq, out, NULL, max, what);
+}
+
 static Py_ssize_t read_doubles(PyObject *seq, double *out, Py_ssize_t max, const char *what)
 {
-    PyObject *fast = PySequence_Fast(seq, what);
-    if (fast == NULL)
-        return -1;
-    const Py_ssize_t n = PySequence_Fast_GET_SIZE(fast);
-    if (n > max) {
-        PyErr_Format(PyExc_ValueError, "%s: at most %zd", what, max);
-        Py_DECREF(fast);
-        return -1;
-    }
-    for (Py_ssize_t i = 0; i < n; i++) {
-        if (item_double(fast, i, &out[i]) < 0) {
-            Py_DECREF(fast);
-            return -1;
-        }
-    }
-    Py_DECREF(fast);
-    return n;
+    return read_numbers(seq, NULL, out, max, what);
 }
 
 #define CAPI_MAX_JOINTS 64
@@ -866,6 +865,18 @@ fail:
     return -1;
 }
 
+/* The q and u indices of the same joints into qi and ui; their number or -1. */
+static Py_ssize_t read_coordinates(PyObject *qi_obj, PyObject *ui_obj, int *qi, int *ui)
+{
+    const Py_ssize_t nq = read_ints(qi_obj, qi, CAPI_MAX_JOINTS, "q_indices");
+    const Py_ssize_t nu = nq < 0 ? -1 : read_ints(ui_obj, ui, CAPI_MAX_JOINTS, "u_indices");
+    if (nu >= 0 && nu != nq) {
+        PyErr_SetString(PyExc_ValueError, "q_indices and u_indices disagree");
+        return -1;
+    }
+    return nu;
+}
+
 /* A getLinkState-like tuple of link state s: ((COM position), (COM orientation),
  * (local inertial position), (local inertial orientation), (link frame position),
  * (link frame orientation)[, (linear velocity), (angular velocity)]). */
@@ -904,15 +915,10 @@ static PyObject *capi_states(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "iiOOO:capi_states", &client, &body, &qi_obj, &ui_obj, &links_obj))
         return NULL;
     int qi[CAPI_MAX_JOINTS], ui[CAPI_MAX_JOINTS], links[CAPI_MAX_JOINTS];
-    const Py_ssize_t nj = read_ints(qi_obj, qi, CAPI_MAX_JOINTS, "q_indices");
-    const Py_ssize_t nu = nj < 0 ? -1 : read_ints(ui_obj, ui, CAPI_MAX_JOINTS, "u_indices");
-    const Py_ssize_t nl = nu < 0 ? -1 : read_ints(links_obj, links, CAPI_MAX_JOINTS, "links");
+    const Py_ssize_t nj = read_coordinates(qi_obj, ui_obj, qi, ui);
+    const Py_ssize_t nl = nj < 0 ? -1 : read_ints(links_obj, links, CAPI_MAX_JOINTS, "links");
     if (nl < 0)
         return NULL;
-    if (nu != nj) {
-        PyErr_SetString(PyExc_ValueError, "capi_states: q_indices and u_indices disagree");
-        return NULL;
-    }
     b3handle sm = capi_client(client);
     if (sm == NULL)
         return NULL;
@@ -958,14 +964,9 @@ static PyObject *measure_capi(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "iiiOOi:measure_capi", &client, &body, &link, &qi_obj, &ui_obj, &ok_status))
         return NULL;
     int qi[CAPI_MAX_JOINTS], ui[CAPI_MAX_JOINTS];
-    const Py_ssize_t nj = read_ints(qi_obj, qi, CAPI_MAX_JOINTS, "q_indices");
-    const Py_ssize_t nu = nj < 0 ? -1 : read_ints(ui_obj, ui, CAPI_MAX_JOINTS, "u_indices");
-    if (nu < 0)
+    const Py_ssize_t nj = read_coordinates(qi_obj, ui_obj, qi, ui);
+    if (nj < 0)
         return NULL;
-    if (nu != nj) {
-        PyErr_SetString(PyExc_ValueError, "measure_capi: q_indices and u_indices disagree");
-        return NULL;
-    }
     b3handle sm = capi_client(client);
     if (sm == NULL)
         return NULL;
@@ -1159,16 +1160,8 @@ static PyObject *steps_capi(PyObject *self, PyObject *args)
         b3handle control = b3.control(sm, body, mode);
         for (Py_ssize_t i = 0; i < nt; i++) {
             double t = tau[i];
-            if (motor) {
-                const double omega = qd[i];
-                double high = stall - slope * omega;
-                double low = -stall - slope * omega;
-                if (high > limit)
-                    high = limit;
-                if (low < -limit)
-                    low = -limit;
-                t = t > high ? high : t < low ? low : t;
-            }
+            if (motor)
+                t = motor_line(t, qd[i], stall, slope, limit);
             if (n_wheels > 0)
                 t = t - resisting[i];
             b3.control_force(control, dofs[i], t);
