@@ -949,23 +949,24 @@ fail:
     return NULL;
 }
 
-/* measure_capi(client, body, link, q_indices, u_indices, ok_status) -> (base position,
- * base orientation, base linear velocity, base angular velocity, link frame position,
- * link frame orientation, link linear velocity, link angular velocity, joint
- * positions, joint rates): what CfmmrPlant._measure reads with
- * getBasePositionAndOrientation, getBaseVelocity, getLinkState(body, link, 1, 1) and
- * getJointStates, from one request with link velocities and forward kinematics (the
- * one of getLinkState; the other three read nothing it changes). */
+/* measure_capi(client, body, links, q_indices, u_indices, ok_status) -> (base position,
+ * base orientation, base linear velocity, base angular velocity, [(link frame
+ * position, link frame orientation, linear velocity, angular velocity) per link],
+ * joint positions, joint rates): what CfmmrPlant._measure and _measure_chain read with
+ * getBasePositionAndOrientation, getBaseVelocity, getLinkState(s)(body, link(s), 1, 1)
+ * and getJointStates, from one request with link velocities and forward kinematics
+ * (those of getLinkState; the other queries read nothing they change). */
 static PyObject *measure_capi(PyObject *self, PyObject *args)
 {
     (void)self;
-    int client, body, link, ok_status;
-    PyObject *qi_obj, *ui_obj;
-    if (!PyArg_ParseTuple(args, "iiiOOi:measure_capi", &client, &body, &link, &qi_obj, &ui_obj, &ok_status))
+    int client, body, ok_status;
+    PyObject *links_obj, *qi_obj, *ui_obj;
+    if (!PyArg_ParseTuple(args, "iiOOOi:measure_capi", &client, &body, &links_obj, &qi_obj, &ui_obj, &ok_status))
         return NULL;
-    int qi[CAPI_MAX_JOINTS], ui[CAPI_MAX_JOINTS];
+    int qi[CAPI_MAX_JOINTS], ui[CAPI_MAX_JOINTS], links[CAPI_MAX_JOINTS];
     const Py_ssize_t nj = read_coordinates(qi_obj, ui_obj, qi, ui);
-    if (nj < 0)
+    const Py_ssize_t nl = nj < 0 ? -1 : read_ints(links_obj, links, CAPI_MAX_JOINTS, "links");
+    if (nl < 0)
         return NULL;
     b3handle sm = capi_client(client);
     if (sm == NULL)
@@ -976,17 +977,29 @@ static PyObject *measure_capi(PyObject *self, PyObject *args)
     const double *q, *u;
     if (capi_coordinates(status, qi, ui, nj, 1, &q, &u) < 0)
         return NULL;
-    b3_link_state st;
-    if (!b3.link_state(sm, status, link, &st)) {
-        PyErr_Format(PyExc_RuntimeError, "link %d: no state", link);
+    PyObject *qs = NULL, *us = NULL, *poses = PyList_New(nl);
+    if (poses == NULL)
         return NULL;
+    for (Py_ssize_t i = 0; i < nl; i++) {
+        b3_link_state st;
+        if (!b3.link_state(sm, status, links[i], &st)) {
+            PyErr_Format(PyExc_RuntimeError, "link %d: no state", links[i]);
+            goto fail;
+        }
+        PyObject *pose = Py_BuildValue("(NNNN)", doubles(st.link_frame_position, 3),
+                                       doubles(st.link_frame_orientation, 4), doubles(st.linear_velocity, 3),
+                                       doubles(st.angular_velocity, 3));
+        if (pose == NULL)
+            goto fail;
+        PyList_SET_ITEM(poses, i, pose);
     }
-    PyObject *qs, *us;
     if (sensed_tuples(q, u, qi, ui, nj, &qs, &us) < 0)
-        return NULL;
-    return Py_BuildValue("(NNNNNNNNNN)", doubles(q, 3), doubles(q + 3, 4), doubles(u, 3), doubles(u + 3, 3),
-                         doubles(st.link_frame_position, 3), doubles(st.link_frame_orientation, 4),
-                         doubles(st.linear_velocity, 3), doubles(st.angular_velocity, 3), qs, us);
+        goto fail;
+    return Py_BuildValue("(NNNNNNN)", doubles(q, 3), doubles(q + 3, 4), doubles(u, 3), doubles(u + 3, 3), poses,
+                         qs, us);
+fail:
+    Py_DECREF(poses);
+    return NULL;
 }
 
 /* steps_capi(n, client, body, sensed_q, sensed_u, controlled_dofs, mode, world, tau, k,
@@ -1206,7 +1219,7 @@ static PyMethodDef methods[] = {
      "steps_capi(n, client, body, sensed_q, sensed_u, controlled_dofs, mode, world, tau, k, c, line, contact, "
      "external, ok_status): steps through the PyBullet C API"},
     {"measure_capi", measure_capi, METH_VARARGS,
-     "measure_capi(client, body, link, q_indices, u_indices, ok_status) -> the base, the link and the joints "
+     "measure_capi(client, body, links, q_indices, u_indices, ok_status) -> the base, the links and the joints "
      "as CfmmrPlant._measure reads them, through the PyBullet C API"},
 #endif
     {NULL, NULL, 0, NULL},

@@ -632,8 +632,8 @@ class CfmmrPlant:
         # computeForwardKinematics, physicsClientId).
         if self._capi_status is not None and self.c_api:
             # the same numbers from one state request (plant/_contact.c measure_capi)
-            p2, q2, v2, w2, p1, q1, v1, w1, q, qdot = _capi_measure(c, body, self._front, self._sensed_q,
-                                                                    self._sensed_u, self._capi_status)
+            p2, q2, v2, w2, ((p1, q1, v1, w1),), q, qdot = _capi_measure(
+                c, body, (self._front,), self._sensed_q, self._sensed_u, self._capi_status)
         else:
             p2, q2 = pb.getBasePositionAndOrientation(body, c)
             v2, w2 = pb.getBaseVelocity(body, c)
@@ -710,12 +710,17 @@ class CfmmrPlant:
         c, body, d, r_w = self._client, self._body, self._d, self._r_w
         n = self.n_axles
         links = self._axle_links[:-1]
-        poses = [(ls[4], ls[5], ls[6], ls[7]) for ls in pb.getLinkStates(body, links, 1, 1, c)]
-        p_n, q_n = pb.getBasePositionAndOrientation(body, c)
-        v_n, w_n = pb.getBaseVelocity(body, c)
+        if self._capi_status is not None and self.c_api:
+            # the same numbers from one state request (plant/_contact.c measure_capi)
+            p_n, q_n, v_n, w_n, poses, q, qdot = _capi_measure(c, body, links, self._sensed_q, self._sensed_u,
+                                                               self._capi_status)
+        else:
+            poses = [(ls[4], ls[5], ls[6], ls[7]) for ls in pb.getLinkStates(body, links, 1, 1, c)]
+            p_n, q_n = pb.getBasePositionAndOrientation(body, c)
+            v_n, w_n = pb.getBaseVelocity(body, c)
+            columns = zip(*pb.getJointStates(body, self._sensed_idx, c))
+            q, qdot = next(columns), next(columns)       # joint positions, rates
         poses.append((p_n, q_n, v_n, w_n))
-        columns = zip(*pb.getJointStates(body, self._sensed_idx, c))
-        q, qdot = next(columns), next(columns)       # joint positions, rates
         motion = [axle_motion(qa, d, va, wa, r_w, qdot[2 * j], qdot[2 * j + 1])
                   for j, (pa, qa, va, wa) in enumerate(poses)]
         p1, pn = poses[0][0], poses[-1][0]

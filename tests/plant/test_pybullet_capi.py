@@ -82,7 +82,7 @@ def test_steps_capi_raises_for_a_disconnected_client_and_for_disagreeing_argumen
     c = pb.connect(pb.DIRECT)
     pb.disconnect(c)
     with pytest.raises(RuntimeError, match="not connected"):
-        _contact.measure_capi(c, 0, 0, [], [], 0)
+        _contact.measure_capi(c, 0, [0], [], [], 0)
     with pytest.raises(RuntimeError, match="not connected"):
         _contact.steps_capi(1, c, 0, [], [], [], pb.TORQUE_CONTROL, pb.WORLD_FRAME, [], [], [], None, None, {}, 0)
     with pytest.raises(ValueError, match="disagree"):   # two controlled dofs, one torque
