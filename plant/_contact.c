@@ -444,18 +444,19 @@ static PyObject *call(PyObject *f, PyObject *const *args, size_t n)
     return PyObject_Vectorcall(f, args, n, NULL);
 }
 
-/* A 3-tuple of floats from three doubles. */
-static PyObject *vec3(double x, double y, double z)
+/* A tuple of n doubles; NULL with an exception set. */
+static PyObject *doubles(const double *v, int n)
 {
-    PyObject *t = PyTuple_New(3);
+    PyObject *t = PyTuple_New(n);
     if (t == NULL)
         return NULL;
-    PyTuple_SET_ITEM(t, 0, PyFloat_FromDouble(x));
-    PyTuple_SET_ITEM(t, 1, PyFloat_FromDouble(y));
-    PyTuple_SET_ITEM(t, 2, PyFloat_FromDouble(z));
-    if (PyErr_Occurred()) {
-        Py_DECREF(t);
-        return NULL;
+    for (int i = 0; i < n; i++) {
+        PyObject *x = PyFloat_FromDouble(v[i]);
+        if (x == NULL) {
+            Py_DECREF(t);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(t, i, x);
     }
     return t;
 }
@@ -520,7 +521,7 @@ static PyObject *apply_contact(PyObject *const *fn, PyObject *body, PyObject *cl
                 v[8] = v[8] + e[2];
             }
         }
-        PyObject *force = vec3(v[0], v[1], v[2]), *centre = vec3(v[3], v[4], v[5]), *torque = vec3(v[6], v[7], v[8]);
+        PyObject *force = doubles(v, 3), *centre = doubles(v + 3, 3), *torque = doubles(v + 6, 3);
         PyObject *r1 = NULL, *r2 = NULL;
         if (force != NULL && centre != NULL && torque != NULL) {
             PyObject *fa[6] = {body, link, force, centre, world, client};
@@ -823,23 +824,6 @@ static int capi_coordinates(b3handle status, const int *qi, const int *ui, Py_ss
     return 0;
 }
 
-/* A tuple of n doubles. */
-static PyObject *doubles(const double *v, int n)
-{
-    PyObject *t = PyTuple_New(n);
-    if (t == NULL)
-        return NULL;
-    for (int i = 0; i < n; i++) {
-        PyObject *x = PyFloat_FromDouble(v[i]);
-        if (x == NULL) {
-            Py_DECREF(t);
-            return NULL;
-        }
-        PyTuple_SET_ITEM(t, i, x);
-    }
-    return t;
-}
-
 /* The sensed joints' positions and rates as two tuples into *qs and *us. */
 static int sensed_tuples(const double *q, const double *u, const int *qi, const int *ui, Py_ssize_t n,
                          PyObject **qs, PyObject **us)
@@ -877,19 +861,18 @@ static Py_ssize_t read_coordinates(PyObject *qi_obj, PyObject *ui_obj, int *qi, 
     return nu;
 }
 
-/* A getLinkState-like tuple of link state s: ((COM position), (COM orientation),
- * (local inertial position), (local inertial orientation), (link frame position),
- * (link frame orientation)[, (linear velocity), (angular velocity)]). */
-static PyObject *link_tuple(const b3_link_state *s, int velocities)
+/* The tuple getLinkState(..., 0, 0) gives of link state s: ((COM position), (COM
+ * orientation), (local inertial position), (local inertial orientation), (link frame
+ * position), (link frame orientation)). */
+static PyObject *link_tuple(const b3_link_state *s)
 {
-    PyObject *t = PyTuple_New(velocities ? 8 : 6);
+    PyObject *t = PyTuple_New(6);
     if (t == NULL)
         return NULL;
-    const double *parts[8] = {s->world_position, s->world_orientation, s->local_inertial_position,
-                              s->local_inertial_orientation, s->link_frame_position, s->link_frame_orientation,
-                              s->linear_velocity, s->angular_velocity};
-    const int sizes[8] = {3, 4, 3, 4, 3, 4, 3, 3};
-    for (int i = 0; i < (velocities ? 8 : 6); i++) {
+    const double *parts[6] = {s->world_position, s->world_orientation, s->local_inertial_position,
+                              s->local_inertial_orientation, s->link_frame_position, s->link_frame_orientation};
+    const int sizes[6] = {3, 4, 3, 4, 3, 4};
+    for (int i = 0; i < 6; i++) {
         PyObject *v = doubles(parts[i], sizes[i]);
         if (v == NULL) {
             Py_DECREF(t);
@@ -935,7 +918,7 @@ static PyObject *capi_states(PyObject *self, PyObject *args)
             PyErr_Format(PyExc_RuntimeError, "link %d: no state", links[i]);
             goto fail;
         }
-        PyObject *t = link_tuple(&st, 0);
+        PyObject *t = link_tuple(&st);
         if (t == NULL)
             goto fail;
         PyList_SET_ITEM(ls, i, t);
@@ -1028,9 +1011,8 @@ static PyObject *steps_capi(PyObject *self, PyObject *args)
     }
     int sensed[CAPI_MAX_JOINTS], sensed_u[CAPI_MAX_JOINTS], dofs[CAPI_MAX_JOINTS];
     double tau[CAPI_MAX_JOINTS], stiff[CAPI_MAX_JOINTS], damp[CAPI_MAX_JOINTS];
-    const Py_ssize_t ns = read_ints(sensed_obj, sensed, CAPI_MAX_JOINTS, "sensed_q");
-    const Py_ssize_t nsu = ns < 0 ? -1 : read_ints(sensed_u_obj, sensed_u, CAPI_MAX_JOINTS, "sensed_u");
-    const Py_ssize_t nd = nsu < 0 ? -1 : read_ints(dofs_obj, dofs, CAPI_MAX_JOINTS, "controlled_dofs");
+    const Py_ssize_t ns = read_coordinates(sensed_obj, sensed_u_obj, sensed, sensed_u);
+    const Py_ssize_t nd = ns < 0 ? -1 : read_ints(dofs_obj, dofs, CAPI_MAX_JOINTS, "controlled_dofs");
     const Py_ssize_t nt = nd < 0 ? -1 : read_doubles(tau_obj, tau, CAPI_MAX_JOINTS, "tau");
     const Py_ssize_t m = nt < 0 ? -1 : read_doubles(k_obj, stiff, CAPI_MAX_JOINTS, "k");
     const Py_ssize_t mc = m < 0 ? -1 : read_doubles(c_obj, damp, CAPI_MAX_JOINTS, "c");
@@ -1047,7 +1029,7 @@ static PyObject *steps_capi(PyObject *self, PyObject *args)
         }
         stall = l[0], slope = l[1], limit = l[2];
     }
-    if (nsu != ns || mc != m || nd != nt + m || ns < m || (motor && ns < nt + m)) {
+    if (mc != m || nd != nt + m || ns < m || (motor && ns < nt + m)) {
         PyErr_SetString(PyExc_ValueError, "steps_capi: sensed, controlled_dofs, tau, k and c disagree");
         return NULL;
     }
