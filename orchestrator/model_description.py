@@ -1,6 +1,11 @@
 """An FMU's modelDescription as the run and the validator read it: fmpy's
 ModelDescription, validated and cached per file (path, modification time and
 size), and the one given for an instance instead of reading its file.
+
+The one cache of the process: the scenario's validation, the slaves
+(orchestrator/open_slave.py) and a campaign's trials (orchestrator/trial.py) all
+read through it, so each FMU file is parsed once per process however many
+instances, checks and trials use it (a rebuilt file is read again).
 """
 from __future__ import annotations
 
@@ -10,7 +15,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription
 
-_cache: dict[tuple[str, float, int], Any] = {}
+_cache: dict[tuple[str, int, int], Any] = {}
 
 
 def load_model_description(path: Path) -> "ModelDescription":
@@ -20,7 +25,7 @@ def load_model_description(path: Path) -> "ModelDescription":
 
     path = Path(path)
     stat = path.stat()
-    key = (str(path.resolve()), stat.st_mtime, stat.st_size)
+    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
     if key not in _cache:
         # validated as the run reads it (slave.py: fmpy's default validate=True), so that
         # an FMU the run refuses is refused here, with its instance and file

@@ -40,8 +40,8 @@ def new_slave(name: str, spec: "InstanceSpec") -> "Slave":
     if md is not None and any(v.type == "String" and v.causality in ("input", "output") for v in md.modelVariables):
         from .fmi3.fmi2_strings import FmuSlaveStrings
 
-        return FmuSlaveStrings(name, spec.fmu, spec.parameters)
-    return FmuSlave(name, spec.fmu, spec.parameters)
+        return FmuSlaveStrings(name, spec.fmu, spec.parameters, model_description=md)
+    return FmuSlave(name, spec.fmu, spec.parameters, model_description=md)
 
 
 def open_slave(name: str, spec: "InstanceSpec") -> "Slave":

@@ -222,7 +222,6 @@ def _step_time(folder: Path) -> float | None:
         return None
 
 
-_MD_CACHE: dict[tuple[str, int, int], Any] = {}
 _PROBE_CACHE: dict[tuple, tuple[dict[str, str], set[str]]] = {}
 
 
@@ -247,13 +246,9 @@ def _probe(trial: Trial, fmu_dir: Path | None) -> tuple[dict[str, Any], set[str]
 
 
 def model_description(fmu: Path | str):
-    """An FMU's fmpy ModelDescription, read once per worker process (keyed by
-    path, size and mtime: a rebuilt FMU is read again)."""
-    from fmpy import read_model_description
+    """An FMU's fmpy ModelDescription, read once per worker process
+    (orchestrator/model_description.py: keyed by path, size and mtime, so a rebuilt
+    FMU is read again; the slaves of the trial's run read through the same cache)."""
+    from .model_description import load_model_description
 
-    st = os.stat(fmu)
-    key = (str(fmu), st.st_size, st.st_mtime_ns)
-    md = _MD_CACHE.get(key)
-    if md is None:
-        md = _MD_CACHE[key] = read_model_description(str(fmu))
-    return md
+    return load_model_description(Path(fmu))
