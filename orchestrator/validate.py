@@ -18,7 +18,7 @@ range, ...). The checks of this module, and where the others live:
   an Integer in the FMI Integer (int32), the declared min/max, an
   Enumeration's items); then the FMU-specific checks of MODEL_CHECKS
   (validate_cfmmr.py for the project's FMUs: terrain, gauge positions, whole
-  physics steps);
+  physics steps; an FMU generated per axle count gets its family's);
 * connections and unconnected inputs (orchestrator/validate_connections.py):
   instances and variables exist, output -> input, one feed per input, same
   type, same unit (names, or the same base units); an unconnected input is a
@@ -164,7 +164,7 @@ def _check_parameters(scenario: "Scenario", views: dict[str, ModelView], fed: se
                 continue
         if not any(p.severity == "error" and (p.key or "").startswith(f"instances.{inst}.parameters.")
                    for p in out):
-            for check in MODEL_CHECKS.get(view.model_name, ()):
+            for check in validate_cfmmr.checks_for(view.model_name):
                 out.extend(check(scenario, inst, view.model_description))
 
 

@@ -1,13 +1,16 @@
 """Static checks of the project's own FMUs that a modelDescription cannot
 declare (FMI 2.0 has no set of allowed Strings, no relation between values):
-run by validate.py through MODEL_CHECKS, keyed by modelName.
+run by validate.py through MODEL_CHECKS, keyed by modelName; the FMUs generated
+per axle count (``CfmmrPlant_<N>axles``, ``KinematicController_<N>axles``) get the
+checks of their family (`checks_for`).
 
 Each uses the core's own validator (components.parameters), so that validate
 refuses exactly what the FMU would refuse at initialization, but with the
 file and line (tests/orchestrator/test_validate_values.py):
 
 * CfmmrPlant ``terrain``: one of components.parameters.TERRAINS; ``contact``: one of
-  plant.model.CONTACT_MODES; ``shear_deformation_modulus`` and
+  plant.model.CONTACT_MODES; ``pile_compliance``: one of plant.model.PILE_MODES;
+  ``shear_deformation_modulus`` and
   ``lateral_shear_deformation_modulus`` only with a soil (a sand
   terrain and contact = soil);
 * CfmmrPlant and SensorFusion ``gauge_positions``: comma-separated, strictly
@@ -68,6 +71,12 @@ def check_contact(scenario: "Scenario", inst: str, md: Any) -> list[Problem]:
     return _one_of(scenario, inst, md, "contact", "contact model", CONTACT_MODES)
 
 
+def check_pile_compliance(scenario: "Scenario", inst: str, md: Any) -> list[Problem]:
+    from ..plant.model import PILE_MODES
+
+    return _one_of(scenario, inst, md, "pile_compliance", "pile compliance mode", PILE_MODES)
+
+
 #: the plant's parameters that only a soil has (a Bekker soil under contact = soil)
 SOIL_PARAMETERS = ("shear_deformation_modulus", "lateral_shear_deformation_modulus")
 
@@ -111,7 +120,8 @@ def check_gauge_positions(scenario: "Scenario", inst: str, md: Any) -> list[Prob
                                  'the gauges sit on the frame: e.g. "0,0.25,0.5,0.75,1" (fractions of L)')]
     # one station per strain variable (S's inputs, the plant's outputs): fewer would leave
     # strain variables unread or unset, more would read strains no variable carries
-    strains = [v.name for v in md.modelVariables if re.fullmatch(r"strain\d+", v.name)]
+    # (a chain's plant: the first frame's seg1.strain1.., every frame has as many)
+    strains = [v.name for v in md.modelVariables if re.fullmatch(r"(seg1\.)?strain\d+", v.name)]
     if strains and len(stations) != len(strains):
         return [scenario.problem("error", key, f"{inst}.gauge_positions: {len(stations)} stations, but the FMU "
                                  f"has {len(strains)} strain variables ({strains[0]}..{strains[-1]})",
@@ -175,9 +185,18 @@ def check_lengths(scenario: "Scenario", inst: str, md: Any) -> list[Problem]:
 
 
 CHECKS: dict[str, list[Callable[["Scenario", str, Any], list[Problem]]]] = {
-    "CfmmrPlant": [check_terrain, check_contact, check_soil_parameter, check_gauge_positions,
-                   check_physics_steps],
+    "CfmmrPlant": [check_terrain, check_contact, check_pile_compliance, check_soil_parameter,
+                   check_gauge_positions, check_physics_steps],
     "SensorFusion": [check_axle, check_gauge_positions, check_lengths],
     "KinematicController": [check_lengths],
     "DynamicController": [check_axle, check_lengths],
 }
+
+
+def checks_for(model_name: str) -> Sequence[Callable[["Scenario", str, Any], list[Problem]]]:
+    """The checks of an FMU by its modelName: its own, else those of its family (a
+    modelName ``<family>_<N>axles``, the FMUs generated per axle count)."""
+    if model_name in CHECKS:
+        return CHECKS[model_name]
+    family = re.fullmatch(r"(\w+?)_\d+axles", model_name or "")
+    return CHECKS.get(family.group(1), ()) if family else ()

@@ -21,10 +21,10 @@ from ._pybullet import pb
 from ..components.kinematic.arc import arc_positions, check_axle_count
 from ..components.parameters import DEFAULT, Parameters, check_gauge_positions, parse_gauge_positions
 from .collision import CollisionGeometry
-from .contact import WheelTerrainContact
+from .contact import NORMAL_DAMPING_RATIO, WheelTerrainContact
 from . import physics_clients, pybullet_capi, state as plant_state
 from .gauge_errors import GaugeChain, GaugeErrors
-from .model import PlantModel, uses_soil_law
+from .model import PlantModel, uses_pile_compliance, uses_soil_law
 from .motor import POLOLU_37D_50_7V2 as GEARMOTOR, joint_torques as _joint_torques_py
 
 try:        # the per-physics-step torques and loop in C (plant/_contact.c); same bits as Python
@@ -36,7 +36,7 @@ try:        # the same loop and the sensing's reads through PyBullet's C API (pl
 except ImportError:         # no compiler at install, or a platform without it
     _capi_measure = _capi_steps = None
 from .sensors import TWO_PI, StrainGauges, axle_motion, axle_vectors, pair_pose_values, wrap
-from .soil import CARPET_ROLLING_RADIUS_DEFICIT, TERRAIN_SURFACES, BekkerSoil, DiameterSinkage
+from .soil import CARPET, CARPET_ROLLING_RADIUS_DEFICIT, TERRAIN_SURFACES, BekkerSoil, DiameterSinkage
 from .terrain import build_terrain, terrain_by_name
 from .urdf import RobotLayout, body_width, build_urdf
 
@@ -159,6 +159,7 @@ class CfmmrPlant:
                  model: PlantModel | None = None,
                  parameters: Parameters = DEFAULT,
                  contact: str | None = None,
+                 pile_compliance: str | None = None,
                  shear_deformation_modulus: float | None = None,
                  lateral_shear_deformation_modulus: float | None = None,
                  strain_gain_error: float = GaugeErrors.gain,
@@ -171,10 +172,10 @@ class CfmmrPlant:
         self._client = -1
         self.n_axles = check_axle_count(n_axles)
         self.input_names = input_names(self.n_axles)
-        if contact is not None:   # the FMU's `contact` parameter: PlantModel.contact
-            import dataclasses
-
-            model = dataclasses.replace(model or PlantModel(), contact=contact)
+        # the FMU's `contact` and `pile_compliance` parameters: PlantModel's fields
+        given = {k: v for k, v in (("contact", contact), ("pile_compliance", pile_compliance)) if v is not None}
+        if given:
+            model = replace(model or PlantModel(), **given)
         self.terrain = terrain_by_name(terrain)
         self.seed = self._check_seed(seed)
         self.x0, self.y0, self.phi0 = (_check_real("x0", x0), _check_real("y0", y0),
@@ -348,9 +349,29 @@ class CfmmrPlant:
                                  physicsClientId=c)
         self._index_joints()
         self._configure_dynamics()
+        self._set_pile_compliance()
         if self._pd_plugin < 0 and key is not None:   # only a client without plugins is kept
             self._world = physics_clients.World(key, pb.saveState(physicsClientId=c), self.ground, self._body)
         self._init_contact_and_latches()
+
+    def _set_pile_compliance(self) -> None:
+        """Carpet under PyBullet's contact with its pile's normal compliance
+        (PlantModel.pile_compliance): the ground's contact stiffness is the pile's
+        k_n (plant/soil.py CARPET) and its damping the contact law's, critical for one
+        wheel's share of the robot on that spring (plant/contact.py). A chain of N >= 3
+        axles rests on 2N wheels, N - 2 more supports than statics needs (the frames
+        are rigid in vertical bending): with the rigid contact the solver picks one of
+        the loads that balance the weight, with the pile the supports' compliance
+        decides them, a rigid chain on equal springs
+        (tests/plant/test_pile_compliance.py)."""
+        if (self.terrain.name != "carpet" or self.surface is not None
+                or not uses_pile_compliance(self.model.pile_compliance, self.n_axles)):
+            return
+        k = CARPET.normal_stiffness
+        share = self._robot_mass() / (2 * self.n_axles)
+        pb.changeDynamics(self._plane, -1, contactStiffness=k,
+                          contactDamping=2.0 * NORMAL_DAMPING_RATIO * math.sqrt(k * share),
+                          physicsClientId=self._client)
 
     def _world_key(self) -> tuple | None:
         """What the PyBullet world depends on; None: a world that is not restored.

@@ -17,9 +17,19 @@ CONTACT_MODES = ("auto", "soil", "pybullet")
 SOIL_BY_DEFAULT = ("sand", "sand_rock")
 
 
+PILE_MODES = ("auto", "on", "off")
+
+
 def uses_soil_law(contact: str, terrain: str) -> bool:
     """Whether the plant applies the soil law of plant/soil.py on `terrain`."""
     return contact == "soil" or (contact == "auto" and terrain in SOIL_BY_DEFAULT)
+
+
+def uses_pile_compliance(pile: str, n_axles: int) -> bool:
+    """Whether PyBullet's contact with carpet gets the pile's normal compliance
+    (`PlantModel.pile_compliance`): "auto" from three axles on, where the supports
+    are redundant (docs/plant.md, "The carpet's pile under N modules")."""
+    return pile == "on" or (pile == "auto" and n_axles >= 3)
 
 
 @dataclass(frozen=True)
@@ -61,6 +71,12 @@ class PlantModel:
     self_collision: PyBullet self-collision of the robot's links (the plant before
         the geometric collision test; it also latches `collision` from the contact query). Off, the
         collision is detected from the geometry (plant/collision.py) at less cost.
+    pile_compliance: carpet under PyBullet's contact with the pile's normal stiffness
+        (plant/soil.py CARPET.normal_stiffness) and a critically damped normal, instead
+        of the rigid contact: "auto" (the default) from three axles on, where a chain
+        on 2N wheels has N - 2 redundant supports and the rigid contact leaves their
+        loads to the solver; two axles are statically determinate and keep the rigid
+        contact that Table I was calibrated with; "on" / "off" for every axle count.
     """
 
     n_segments: int = 2
@@ -77,6 +93,7 @@ class PlantModel:
     contact: str = "auto"
     slip_sinkage: bool = True
     self_collision: bool = False
+    pile_compliance: str = "auto"
 
     def __post_init__(self) -> None:
         if (not isinstance(self.n_segments, int) or isinstance(self.n_segments, bool)
@@ -90,6 +107,8 @@ class PlantModel:
             raise ValueError(f"motor must be one of {MOTOR_MODES}, got {self.motor!r}")
         if self.contact not in CONTACT_MODES:
             raise ValueError(f"contact must be one of {CONTACT_MODES}, got {self.contact!r}")
+        if self.pile_compliance not in PILE_MODES:
+            raise ValueError(f"pile_compliance must be one of {PILE_MODES}, got {self.pile_compliance!r}")
         for name in ("self_collision", "slip_sinkage"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")

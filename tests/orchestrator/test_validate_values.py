@@ -223,6 +223,7 @@ def test_cfmmr_values_the_fmus_refuse_are_refused_at_their_lines(tmp_path, monke
         [instances.plant.parameters]
         terrain = "sandd"
         contact = "sol"
+        pile_compliance = "onn"
         gauge_positions = "0,0.25,0.5,0.75,1.2"
         physics_rate = 150.0
         [instances.S2.parameters]
@@ -239,15 +240,17 @@ def test_cfmmr_values_the_fmus_refuse_are_refused_at_their_lines(tmp_path, monke
         "(hint: did you mean 'sand'? known: carpet, rough, sand, sand_rock)",
         "rig.toml:4: instances.plant.parameters.contact: plant.contact: unknown contact model 'sol' "
         "(hint: did you mean 'soil'? known: auto, pybullet, soil)",
-        "rig.toml:5: instances.plant.parameters.gauge_positions: plant.gauge_positions must be arc fractions in "
+        "rig.toml:5: instances.plant.parameters.pile_compliance: plant.pile_compliance: unknown pile "
+        "compliance mode 'onn' (hint: did you mean 'on'? known: auto, off, on)",
+        "rig.toml:6: instances.plant.parameters.gauge_positions: plant.gauge_positions must be arc fractions in "
         "[0, 1], got (0.0, 0.25, 0.5, 0.75, 1.2) (hint: the gauges sit on the frame: e.g. \"0,0.25,0.5,0.75,1\" "
         "(fractions of L))",
-        "rig.toml:6: instances.plant.parameters.physics_rate: plant: communication step 0.01 s is 1.5 physics "
+        "rig.toml:7: instances.plant.parameters.physics_rate: plant: communication step 0.01 s is 1.5 physics "
         "steps of 1/physics_rate = 1/150 s; the plant steps whole physics steps only (hint: make step_size * "
         "decimation (and stop_time - start_time) a multiple of 1/physics_rate)",
-        "rig.toml:8: instances.S2.parameters.gauge_positions: S2.gauge_positions must be strictly increasing, "
+        "rig.toml:9: instances.S2.parameters.gauge_positions: S2.gauge_positions must be strictly increasing, "
         "got (0.0, 0.5, 0.25) (hint: the gauges sit on the frame: e.g. \"0,0.25,0.5,0.75,1\" (fractions of L))",
-        "rig.toml:10: instances.D1.parameters.frame_length: D1.frame_length must be > 0, got 0.0 "
+        "rig.toml:11: instances.D1.parameters.frame_length: D1.frame_length must be > 0, got 0.0 "
         "(hint: a length of the robot [m])",
     ]
 
@@ -270,6 +273,41 @@ def test_gauge_stations_must_match_the_strain_variables_at_their_line(tmp_path, 
         f"g.toml:{line}: instances.{inst}.parameters.gauge_positions: {inst}.gauge_positions: {n} stations, but "
         "the FMU has 5 strain variables (strain1..strain5) (hint: give one station per strain variable, 5 in all)"
         for line, inst in ((3, "S1"), (5, "plant"))]
+
+
+def test_the_chain_fmus_get_the_checks_of_their_family_at_their_lines(tmp_path, monkeypatch, capsys):
+    """CfmmrPlant_3axles and KinematicController_3axles (generated per axle count) are
+    checked as CfmmrPlant and KinematicController are; the chain plant's strain
+    variables are per frame (seg1.strain1..)."""
+    monkeypatch.chdir(tmp_path)
+    write("chain.toml", """
+        extends = "builtin:naxle/posture"
+        axles = 3
+        [instances.plant.parameters]
+        terrain = "mud"
+        contact = "sol"
+        pile_compliance = "of"
+        gauge_positions = "0,0.5,1"
+        [instances.K.parameters]
+        frame_length = 0.0
+    """)
+    # through the command, which builds the chain's FMUs first
+    assert cli.main(["validate", "chain.toml"]) == 2
+    captured = capsys.readouterr()
+    assert [line for line in (captured.out + captured.err).splitlines() if line.startswith("chain.toml:")] == [
+        "chain.toml:4: instances.plant.parameters.terrain: plant.terrain: unknown terrain 'mud' "
+        "(hint: known: carpet, rough, sand, sand_rock)",
+        "chain.toml:5: instances.plant.parameters.contact: plant.contact: unknown contact model 'sol' "
+        "(hint: did you mean 'soil'? known: auto, pybullet, soil)",
+        "chain.toml:6: instances.plant.parameters.pile_compliance: plant.pile_compliance: unknown pile "
+        "compliance mode 'of' (hint: did you mean 'off'? known: auto, off, on)",
+        "chain.toml:7: instances.plant.parameters.gauge_positions: plant.gauge_positions: 3 stations, but the "
+        "FMU has 5 strain variables (seg1.strain1..seg1.strain5) (hint: give one station per strain variable, "
+        "5 in all)",
+        "chain.toml:9: instances.K.parameters.frame_length: K.frame_length must be > 0, got 0.0 "
+        "(hint: a length of the robot [m])",
+        "chain.toml: invalid: 5 error(s), 0 warning(s)",
+    ]
 
 
 def test_both_soil_moduli_without_a_soil_are_refused_each_at_its_line(tmp_path, monkeypatch, contract_mds):

@@ -40,6 +40,11 @@ _PARAMETERS: tuple[Variable, ...] = (
           "elsewhere), pybullet (rigid Coulomb) or soil (the wheel-terrain law of plant/soil.py: "
           "Bekker/Janosi-Hanamoto sand, creep-curve carpet; docs/plant.md)",
           allowed=("auto", "pybullet", "soil"), contract=False),
+    param("pile_compliance", "String", "auto", "",
+          "carpet under PyBullet's contact with the pile's normal compliance: auto (the default: "
+          "from three axles on, where the supports are redundant), on or off for every axle count "
+          "(docs/plant.md, N modules)",
+          allowed=("auto", "on", "off"), contract=False, omit_if="auto"),
     param("shear_deformation_modulus", "Real", 0.0, "m",
           "Janosi-Hanamoto shear deformation modulus K of the sand under the soil law; "
           "0 = the published value of the terrain's soil (docs/plant.md)",
