@@ -123,7 +123,8 @@ class CfmmrPlant:
     rock_strike_steps (control steps so far with rock contact).
     The wheels meet sand through the contact law of plant/soil.py, applied at every
     physics step by plant/contact.py, and carpet through PyBullet's rigid contact
-    (model.contact = "auto"; "soil" or "pybullet" for every terrain, docs/plant.md);
+    (model.contact = "auto"; "soil" or "pybullet" for every terrain, docs/plant.md),
+    which from three axles on has the pile's normal compliance (model.pile_compliance);
     each wheel's torque is clamped to the gearmotor's line (plant/motor.py), and the
     strains carry the gauge chain's errors (plant/gauge_errors.py). `collision` is
     detected from the geometry (plant/collision.py).

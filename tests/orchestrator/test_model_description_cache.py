@@ -16,7 +16,7 @@ import pytest
 from cfmmr.orchestrator.table1 import scenario_dir
 
 _CHILD = r"""
-import collections, json, os, sys, tempfile
+import collections, json, os, sys
 from pathlib import Path
 import fmpy
 counts = collections.Counter()
