@@ -12,6 +12,9 @@ D asks of it and its slip ratio.
 
     python bench/naxle_wheel_loads.py RUN_FOLDER [--times 0.5,5,10,15,20]
     python bench/naxle_wheel_loads.py --at-rest N      # a straight chain at rest
+    python bench/naxle_wheel_loads.py --at-rest 4 --pile off --solver-iterations 1000
+        # the rigid contact's loads, with 1000 solver iterations instead of PyBullet's 50
+        # (docs/plant.md, "N modules": they do not move)
 
 Reads the plant's private handles (the Bullet body, the ground, the wheel links):
 a diagnostic, not an interface.
@@ -29,6 +32,7 @@ import pybullet as pb
 from cfmmr.components.parameters import DEFAULT
 from cfmmr.orchestrator.recorder import read_timeseries, timeseries_path
 from cfmmr.plant.cfmmr_plant import CfmmrPlant
+from cfmmr.plant.model import PILE_MODES
 from cfmmr.plant.terrain import terrain_by_name
 
 _SIDES = ("left", "right")
@@ -53,12 +57,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("run", type=Path, nargs="?")
     ap.add_argument("--times", default="0.5,1,5,8,10,12,15,20,60")
     ap.add_argument("--at-rest", type=int, metavar="N", help="a straight N-axle chain at rest, 1 s")
+    ap.add_argument("--pile", choices=PILE_MODES, default="auto",
+                    help="with --at-rest: the plant's pile_compliance (default auto)")
+    ap.add_argument("--solver-iterations", type=int, metavar="K",
+                    help="with --at-rest: PyBullet's numSolverIterations (its default is 50)")
     a = ap.parse_args(argv)
     if a.at_rest:
-        with CfmmrPlant(terrain="carpet", seed=0, n_axles=a.at_rest) as plant:
+        with CfmmrPlant(terrain="carpet", seed=0, n_axles=a.at_rest, pile_compliance=a.pile) as plant:
+            if a.solver_iterations:
+                pb.setPhysicsEngineParameter(numSolverIterations=a.solver_iterations,
+                                             physicsClientId=plant._client)
             for _ in range(100):
                 plant.step(0.01, dict.fromkeys(plant.input_names, 0.0))
-            print(_row(f"N = {a.at_rest} at rest", wheel_loads(plant), terrain_by_name("carpet").mu))
+            loads = wheel_loads(plant)
+            print(_row(f"N = {a.at_rest} at rest", loads, terrain_by_name("carpet").mu))
+            print("per axle [N] " + " ".join(f"{loads[2 * j] + loads[2 * j + 1]:5.1f}" for j in range(a.at_rest)))
         return 0
     if a.run is None:
         ap.error("give a run folder or --at-rest N")

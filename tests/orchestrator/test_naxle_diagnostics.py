@@ -71,7 +71,8 @@ def test_two_axles_at_rest_carry_each_module_and_half_the_frame(loads_tool):
 
 def test_a_four_axle_chain_at_rest_carries_its_weight(loads_tool):
     """Four axles at rest: the eight loads add up to the chain's weight (the split
-    among them is statically indeterminate, docs/results.md "N axles")."""
+    among them, which statics alone leaves open, follows the carpet's pile:
+    tests/plant/test_pile_compliance.py)."""
     loads, mass = _at_rest(loads_tool, 4)
     assert len(loads) == 8
     assert sum(loads) == pytest.approx(mass * G, rel=0.01)
