@@ -23,6 +23,7 @@ import uuid
 from pathlib import Path
 from typing import Any, Iterable
 
+from .model_description import load_model_description as model_description  # one parse per file and process
 from .slave_pool import SlavePool
 
 #: variables set from the trial seed when the scenario has them: "inst.var" -> offset;
@@ -243,12 +244,3 @@ def _probe(trial: Trial, fmu_dir: Path | None) -> tuple[dict[str, Any], set[str]
         hit = _PROBE_CACHE[key] = (fmus, params)
     fmus, params = hit
     return {inst: model_description(f) for inst, f in fmus.items()}, params
-
-
-def model_description(fmu: Path | str):
-    """An FMU's fmpy ModelDescription, read once per worker process
-    (orchestrator/model_description.py: keyed by path, size and mtime, so a rebuilt
-    FMU is read again; the slaves of the trial's run read through the same cache)."""
-    from .model_description import load_model_description
-
-    return load_model_description(Path(fmu))

@@ -342,6 +342,8 @@ static int state_item(PyObject *states_fast, Py_ssize_t s, Py_ssize_t j, double 
 
 /* The torque command t at wheel rate omega through the motor's torque-speed line
  * (stall torque, slope) and its current limit (plant/motor.py). */
+static int read_line(PyObject *line, double *stall, double *slope, double *limit);
+
 static double motor_line(double t, double omega, double stall, double slope, double limit)
 {
     double high = stall - slope * omega;
@@ -362,7 +364,7 @@ static PyObject *joint_torques(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "OOOOOO:joint_torques", &states, &commands, &resisting, &stiffness,
                           &damping, &line))
         return NULL;
-    PyObject *sf = NULL, *cf = NULL, *rf = NULL, *kf = NULL, *df = NULL, *lf = NULL, *out = NULL;
+    PyObject *sf = NULL, *cf = NULL, *rf = NULL, *kf = NULL, *df = NULL, *out = NULL;
     sf = PySequence_Fast(states, "states must be a sequence");
     cf = PySequence_Fast(commands, "commands must be a sequence");
     kf = PySequence_Fast(stiffness, "stiffness must be a sequence");
@@ -377,17 +379,8 @@ static PyObject *joint_torques(PyObject *self, PyObject *args)
         goto done;
     }
     double stall = 0.0, slope = 0.0, limit = 0.0;
-    if (motor) {
-        lf = PySequence_Fast(line, "line must be (stall, slope, limit)");
-        if (lf == NULL)
-            goto done;
-        if (PySequence_Fast_GET_SIZE(lf) != 3) {
-            PyErr_SetString(PyExc_ValueError, "line must be (stall, slope, limit)");
-            goto done;
-        }
-        if (item_double(lf, 0, &stall) < 0 || item_double(lf, 1, &slope) < 0 || item_double(lf, 2, &limit) < 0)
-            goto done;
-    }
+    if (motor && read_line(line, &stall, &slope, &limit) < 0)
+        goto done;
     if (resisting != Py_None) {
         rf = PySequence_Fast(resisting, "resisting must be a sequence");
         if (rf == NULL)
@@ -434,7 +427,6 @@ done:
     Py_XDECREF(rf);
     Py_XDECREF(kf);
     Py_XDECREF(df);
-    Py_XDECREF(lf);
     return out;
 }
 
@@ -779,6 +771,20 @@ static Py_ssize_t read_doubles(PyObject *seq, double *out, Py_ssize_t max, const
     return read_numbers(seq, NULL, out, max, what);
 }
 
+/* The gearmotor's line (stall, slope, limit) of plant/motor.py; 0, or -1 with an
+ * exception set. */
+static int read_line(PyObject *line, double *stall, double *slope, double *limit)
+{
+    double l[3];
+    if (read_doubles(line, l, 3, "line must be (stall, slope, limit)") != 3) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "line must be (stall, slope, limit)");
+        return -1;
+    }
+    *stall = l[0], *slope = l[1], *limit = l[2];
+    return 0;
+}
+
 #define CAPI_MAX_JOINTS 64
 
 /* One actual-state request of body (with link velocities and forward kinematics if
@@ -1020,15 +1026,8 @@ static PyObject *steps_capi(PyObject *self, PyObject *args)
         return NULL;
     const int motor = line != Py_None;
     double stall = 0.0, slope = 0.0, limit = 0.0;
-    if (motor) {
-        double l[3];
-        if (read_doubles(line, l, 3, "line") != 3) {
-            if (!PyErr_Occurred())
-                PyErr_SetString(PyExc_ValueError, "line must be (stall, slope, limit)");
-            return NULL;
-        }
-        stall = l[0], slope = l[1], limit = l[2];
-    }
+    if (motor && read_line(line, &stall, &slope, &limit) < 0)
+        return NULL;
     if (mc != m || nd != nt + m || ns < m || (motor && ns < nt + m)) {
         PyErr_SetString(PyExc_ValueError, "steps_capi: sensed, controlled_dofs, tau, k and c disagree");
         return NULL;
