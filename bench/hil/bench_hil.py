@@ -5,7 +5,7 @@ health, the native K/D/S FMUs through the project's FMI binding, safety chain, T
 against the emulated rig in its own process (four ODrives, the strain board and
 the scenario's PyBullet plant behind the SLCAN adapter on a Unix-domain socket), with every
 feedback message at the loop rate (builtin:hil/odrive_virtual, _500hz, _1khz).
-Per run, one row of one table: compute time per cycle (wake to end of TX)
+Each run in a new interpreter, as `cfmmr hil` runs (`run`). Per run, one row of one table: compute time per cycle (wake to end of TX)
 p50/p99/max, wake lateness p99, deadline misses ("overruns"), with the [realtime]
 settings off, on (SCHED_FIFO 50 + mlockall + the loop pinned to CPU 1) or one of
 them (``--rt fifo``, ``--rt affinity``), and what the kernel reports took effect
@@ -76,7 +76,23 @@ def gateway_file(rate: int, rt: str | bool, d: Path, spin_us: float | None = Non
 
 def run(rate: int, cycles: int, rt: str, load: int, loop: str | None = None, spin_us: float | None = None,
         prepoll_us: float | None = None, feedback: str = "c") -> dict:
-    """One run; ``loop``: the master's stepping loop (CFMMR_MASTER_LOOP: "python" is the
+    """One run (`run_here`) in a new interpreter, as `cfmmr hil` runs once per process. A
+    second run in one process is not the first again: the first run's Parquet file leaves
+    pyarrow's allocator with a reservation of 1 GiB, which the next run's mlockall
+    (SCHED_FIFO's) then commits and locks (VmLck 1.8 GB against 0.35 GB), together with
+    the threads the first run left (bench/RESULTS.md, "One run per process")."""
+    args = {"rate": rate, "cycles": cycles, "rt": rt, "load": load, "loop": loop, "spin_us": spin_us,
+            "prepoll_us": prepoll_us, "feedback": feedback}
+    proc = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--one", json.dumps(args)],
+                          stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    if proc.returncode != 0:
+        raise SystemExit(f"bench_hil: the run {args} exited with {proc.returncode}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def run_here(rate: int, cycles: int, rt: str, load: int, loop: str | None = None, spin_us: float | None = None,
+             prepoll_us: float | None = None, feedback: str = "c") -> dict:
+    """One run in this process; ``loop``: the master's stepping loop (CFMMR_MASTER_LOOP: "python" is the
     loop before the gateway was C-bindable), ``spin_us``, ``prepoll_us``: those [realtime] keys;
     ``feedback``: CFMMR_HIL_FEEDBACK ("python": the gateway's per-frame Python decoders,
     health, pull and frame-by-frame writes, as before the feedback block)."""
@@ -168,7 +184,11 @@ def main() -> int:
                          "the torque frames in C over the feedback block; python: as before it); several alternate")
     ap.add_argument("--repeat", type=int, default=1, help="repeat the alternation (before/after pairs)")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--one", help=argparse.SUPPRESS)   # `run`'s child: one run, its result as JSON
     args = ap.parse_args()
+    if args.one:
+        print(json.dumps(run_here(**json.loads(args.one)), default=str))
+        return 0
     print(f"machine: {os.cpu_count()} CPUs, Python {sys.version.split()[0]}, loadavg {os.getloadavg()}; "
           f"command: {' '.join(sys.argv)}", flush=True)
     print(HEADER, flush=True)

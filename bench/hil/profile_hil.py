@@ -10,7 +10,9 @@ it the one write to the transport, ``flush``; the gateway slave's push and pull 
 its inputs and outputs), and the recorder. On the master's C loop (the default
 where it is built; ``CFMMR_MASTER_LOOP=python`` for the Python loop) the
 per-instance spans of the FMUs are not there (C calls them), master.step is the
-one call of the C loop. Per part:
+one call of the C loop. The recorder's span includes, every 64th cycle, the
+settling of a batch of rows (its columns picked out, its times computed), also
+shown alone. Per part:
 p50 / p99 / max over the run's cycles, in microseconds (a part called several
 times in one cycle is summed per cycle). ``--cprofile N`` prints cProfile's top
 N functions by own time instead (cProfile slows every Python call, so its
@@ -135,6 +137,7 @@ def instrument(spans: Spans) -> None:
     M._pull_op = lambda self, it, *a, **kw: timed(spans, f"  outputs {it.name}", orig_pull_op(self, it, *a, **kw))
     R = rmod.Recorder
     R.record = timed(spans, "recorder.record", R.record)
+    R._settle = timed(spans, "  record: settle (a batch's columns and times)", R._settle)
     orig_end = rtmod.Pacer.end_cycle
 
     def end_cycle(self, wake):
