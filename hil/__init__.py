@@ -17,6 +17,8 @@ Modules, one job each:
   safety        conditioning chain (NaN, clamp, slew), modes, fault classes
   gateway       the cycle: poll (RX, health) / write (safety, TX); state machine
   rt, loop      absolute-deadline pacing, histograms, the shared cycle runner
+  busload       the rate checks: bus load per bus, feedback periods, watchdogs
+  machine_check what the kernel will grant [realtime] (SCHED_FIFO, memory lock, CPUs, idle)
   slave         the gateway as an orchestrator Slave (replaces "plant")
   run, cmd_hil  `cfmmr hil SCENARIO --gateway GW.toml` (setup on one ExitStack)
   progress      live line on a terminal, plain lines on a pipe

@@ -12,7 +12,9 @@ Gateway files: a path, or builtin:hil/<name> for the packaged examples
 the loop rate; odrive_virtual_3axles, six axes for builtin:naxle/posture --set
 axles=3). Before every run (and with --check) the bus load of each bus is
 printed, and a run whose traffic does not fit the bus, or whose feedback is
-slower than the loop, is refused (exit 2). --emulate in real time runs the
+slower than the loop, is refused (exit 2). What the kernel will grant the
+[realtime] table (SCHED_FIFO, the memory lock, the CPUs) is printed too, with a
+warning for what it will refuse. --emulate in real time runs the
 emulated rig in a process of its own; --lockstep keeps it in this one.
 Progress: a live line on a terminal, a plain line per 10 % otherwise. Ctrl-C or SIGTERM: safe stop, drives disarmed, results
 kept (status "interrupted"); a second Ctrl-C aborts at once.
@@ -44,8 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log-can", type=Path, default=None, metavar="FILE.blf|.asc",
                         help="record every CAN frame (python-can Logger, from a second bus handle)")
     parser.add_argument("--check", action="store_true",
-                        help="validate the gateway file against the scenario, print the bus load and the rate "
-                             "checks (made before every run too), and exit")
+                        help="validate the gateway file against the scenario, print the bus load, the rate "
+                             "checks and what the kernel will grant [realtime] (made before every run too), and exit")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
 
@@ -63,6 +65,7 @@ def main(args: argparse.Namespace) -> int:
 def _main(args: argparse.Namespace, stop) -> int:
     from .busload import check_rates, describe
     from .config import GatewayConfigError, check_ports, load_gateway_config
+    from .machine_check import check_machine
     from ..orchestrator.scenario import build_project_fmus, load_scenario
     from ..orchestrator.problems import ScenarioError
 
@@ -78,13 +81,15 @@ def _main(args: argparse.Namespace, stop) -> int:
         print(f"cfmmr hil: interrupted by {stop.name} before the run; nothing was armed", file=sys.stderr)
         return stop.exit_code
     rates = check_rates(cfg)      # bus load, feedback periods, watchdogs: printed every time
-    report = describe(rates)
+    machine_lines, machine_warnings = check_machine(cfg)   # what the kernel will grant [realtime]
+    report = "\n".join([describe(rates), *machine_lines, *map(str, machine_warnings)])
     if rates.errors:
         print(report, file=sys.stdout if args.check else sys.stderr)
         print(f"cfmmr hil: refused: {len(rates.errors)} rate error(s) in {cfg.source}", file=sys.stderr)
         return 2
     if args.check:
-        warned = f", {len(rates.warnings)} warning(s)" if rates.warnings else ""
+        n_warn = len(rates.warnings) + len(machine_warnings)
+        warned = f", {n_warn} warning(s)" if n_warn else ""
         print(f"{args.gateway}: ok ({len(cfg.axes)} axes, replaces {cfg.replaces!r}{warned})")
         print(report)
         return 0
