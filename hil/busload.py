@@ -19,11 +19,10 @@ CRC delimiter, ACK slot and delimiter, end of frame and interframe space are not
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
-from ..orchestrator.problems import Problem, SourceIndex
-from .config import GatewayConfig, load_dbc, resolve_dbc_path
+from ..orchestrator.problems import Problem
+from .config import GatewayConfig, load_dbc, resolve_dbc_path, source_index
 from .profiles.base import CyclicFrame, profile_class
 
 LOAD_WARN = 0.70          # warn above this fraction of the bitrate
@@ -157,8 +156,7 @@ def watchdog_floor_s(cfg: GatewayConfig) -> float:
 def check_rates(cfg: GatewayConfig) -> RateReport:
     """Bus load per bus, feedback periods against the loop period, watchdogs and
     feedback timeouts against the loop's lateness tolerance; every finding located."""
-    text = Path(cfg.source).read_text() if Path(cfg.source).is_file() else ""
-    index = SourceIndex(text)
+    index = source_index(cfg)
     file = cfg.source
     problems: list[Problem] = []
     lines: list[str] = []
@@ -166,13 +164,13 @@ def check_rates(cfg: GatewayConfig) -> RateReport:
     rate = 1.0 / h
 
     def report(severity: str, path: tuple, message: str, hint: str | None = None, axis: str | None = None) -> None:
-        if text and path[:1] == ("axis",) and len(path) > 2 and index.line_of(path) == index.line_of(path[:2]):
+        if index is not None and path[:1] == ("axis",) and len(path) > 2 and index.line_of(path) == index.line_of(path[:2]):
             path = ("defaults", "axis") + path[2:]      # not in the [[axis]] itself: inherited, reported once
             axis = "every axis inheriting it"
         if axis:
             message = f"{axis}: {message}"
         key = ".".join(str(p) if not isinstance(p, int) else f"[{p}]" for p in path).replace(".[", "[")
-        problem = Problem(severity, message, file, index.line_of(path) if text else None, key or None, hint)
+        problem = Problem(severity, message, file, index.line_of(path) if index is not None else None, key or None, hint)
         if str(problem) not in {str(q) for q in problems}:
             problems.append(problem)
 

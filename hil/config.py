@@ -94,6 +94,14 @@ def _profiles() -> dict[str, type]:
     return loadable_profiles()[0]
 
 
+def source_index(cfg: GatewayConfig) -> SourceIndex | None:
+    """The key -> line map of the file `cfg` was read from (None: not from a file), for
+    the checks that locate their findings after loading (hil/busload.py,
+    hil/machine_check.py)."""
+    path = Path(cfg.source)
+    return SourceIndex(path.read_text()) if path.is_file() else None
+
+
 def _dc_fields(cls) -> dict[str, Any]:
     return {f.name: f for f in cls.__dataclass_fields__.values()}
 

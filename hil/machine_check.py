@@ -18,8 +18,8 @@ import resource
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..orchestrator.problems import Problem, SourceIndex
-from .config import GatewayConfig
+from ..orchestrator.problems import Problem
+from .config import GatewayConfig, source_index
 
 #: capabilities(7) bit numbers
 CAP_IPC_LOCK, CAP_SYS_NICE = 14, 23
@@ -99,8 +99,7 @@ def check_machine(cfg: GatewayConfig, machine: Machine | None = None) -> tuple[l
     """The report's lines and its warnings (each located at its [realtime] key)."""
     m = machine if machine is not None else Machine.read()
     rt = cfg.realtime
-    text = Path(cfg.source).read_text() if Path(cfg.source).is_file() else ""
-    index = SourceIndex(text) if text else None
+    index = source_index(cfg)
     lines: list[str] = []
     problems: list[Problem] = []
 

@@ -340,10 +340,10 @@ static int state_item(PyObject *states_fast, Py_ssize_t s, Py_ssize_t j, double 
     return rc;
 }
 
-/* The torque command t at wheel rate omega through the motor's torque-speed line
- * (stall torque, slope) and its current limit (plant/motor.py). */
 static int read_line(PyObject *line, double *stall, double *slope, double *limit);
 
+/* The torque command t at wheel rate omega through the motor's torque-speed line
+ * (stall torque, slope) and its current limit (plant/motor.py). */
 static double motor_line(double t, double omega, double stall, double slope, double limit)
 {
     double high = stall - slope * omega;

@@ -28,7 +28,7 @@ def uses_soil_law(contact: str, terrain: str) -> bool:
 def uses_pile_compliance(pile: str, n_axles: int) -> bool:
     """Whether PyBullet's contact with carpet gets the pile's normal compliance
     (`PlantModel.pile_compliance`): "auto" from three axles on, where the supports
-    are redundant (docs/plant.md, "The carpet's pile under N modules")."""
+    are redundant (docs/plant.md, "N modules")."""
     return pile == "on" or (pile == "auto" and n_axles >= 3)
 
 
